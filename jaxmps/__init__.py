@@ -1,0 +1,25 @@
+"""jaxmps: a differentiable Moving Particle Semi-implicit (MPS) simulator on JAX.
+
+Public surface::
+
+    case = jaxmps.make_case("dam_break", dx=0.02, model="bp")
+    run = jaxmps.simulate(case, t_end=0.5, out="run.h5", progress=True)
+    traces = jaxmps.rollout(case, case.params, n_steps=200)     # pure, differentiable
+    run = jaxmps.io.load("run.h5")
+"""
+__version__ = "0.1.0"
+
+from . import io  # noqa: E402
+from .cases import CASES, Case, case_keys, make_case  # noqa: E402
+from .config import StaticConfig, lattice_reference  # noqa: E402
+from .driver import SimulationError, rollout, simulate  # noqa: E402
+from .params import Params, make_params  # noqa: E402
+from .pressure_models import MODELS, PressureModel  # noqa: E402
+from .state import Kind, ParticleState, Status, Surface  # noqa: E402
+from .validation import ConfigError  # noqa: E402
+
+__all__ = [
+    "CASES", "Case", "ConfigError", "Kind", "MODELS", "Params", "ParticleState", "PressureModel",
+    "SimulationError", "StaticConfig", "Status", "Surface", "case_keys", "io", "lattice_reference",
+    "make_case", "make_params", "rollout", "simulate",
+]

@@ -1,0 +1,360 @@
+"""The cases jaxmps ships (``docs/cases.md``): geometry, defaults, probes, and ``make_case``.
+
+A :class:`Case` bundles the static configuration, the traced parameters, the initial state and the
+probes. ``make_case(name, **overrides)`` validates every override (geometry keys, solver keys and
+every :class:`~jaxmps.params.Params` leaf) before anything is compiled.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import boundaries, neighbors
+from . import operators as ops
+from .config import StaticConfig, lattice_reference
+from .params import PARAM_SPECS, Params, make_params
+from .pressure_models import MODELS, PressureModel, get_model
+from .probes import ColumnHeight, ParticlePressure, SurgeFront
+from .state import Kind, NeighborList, ParticleState, Surface
+from .validation import ConfigError, Key, check
+
+
+@dataclasses.dataclass
+class Case:
+    """A ready-to-run simulation.
+
+    Attributes:
+      name: case name.
+      cfg: static configuration (shapes, radii, model name, solver limits).
+      params: traced coefficients; pass modified copies to ``rollout`` / ``simulate``.
+      state: initial particle state.
+      probes: probes evaluated after every step.
+      settings: every key's value (geometry, solver, parameters), stored in the run file.
+      t_end: default simulated time, s.
+    """
+
+    name: str
+    cfg: StaticConfig
+    params: Params
+    state: ParticleState
+    probes: tuple
+    settings: dict[str, Any]
+    t_end: float
+
+    @property
+    def model(self) -> PressureModel:
+        return get_model(self.cfg.model)
+
+    @property
+    def dt(self) -> float:
+        return float(self.params.dt)
+
+    @property
+    def n_particles(self) -> int:
+        return int(np.sum(np.asarray(self.state.active)))
+
+    def kind_counts(self) -> dict[str, int]:
+        k = np.asarray(self.state.kind)[np.asarray(self.state.active)]
+        return {kk.name.lower(): int(np.sum(k == kk)) for kk in Kind if np.any(k == kk)}
+
+
+# ------------------------------------------------------------------------------------------------
+# keys shared by every case
+SOLVER_KEYS: dict[str, Key] = {
+    "dx": Key(0.01, lo=0.0, hi=1.0, open_lo=True, units="m", description="particle spacing l0"),
+    "dt": Key(None, lo=0.0, hi=0.1, open_lo=True, units="s",
+              description="time step (default: the case's, limited by the Courant estimate)"),
+    "model": Key("bp", type="str", choices=tuple(MODELS), description="pressure model"),
+    "re_pnd": Key(2.1, lo=1.0, hi=6.0, units="l0", description="PND radius"),
+    "re_grad": Key(2.1, lo=1.0, hi=6.0, units="l0", description="gradient radius"),
+    "re_lap": Key(3.1, lo=1.0, hi=6.0, units="l0", description="Laplacian radius"),
+    "skin": Key(0.3, lo=0.0, hi=2.0, units="l0", description="neighbour-list skin"),
+    "max_neighbors": Key(0, type="int", lo=0, hi=4096, description="neighbour table width K (0 = auto)"),
+    "cell_capacity": Key(0, type="int", lo=0, hi=4096, description="particles per row of three cells in the cell list (0 = auto)"),
+    "cg_tol": Key(0.0, lo=0.0, hi=0.1, description="CG relative residual (0 = 1e-8 in float64, 1e-5 in float32)"),
+    "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
+    "courant_max": Key(1.0, lo=0.0, hi=5.0, open_lo=True,
+                       description="Courant number max|u| dt/dx at which the run stops (also the a-priori limit)"),
+    "clamp_negative": Key(None, type="bool", description="clamp negative pressure to 0 (default: the model's)"),
+    "collision": Key(True, type="bool", description="collision model on/off"),
+    "out_of_domain": Key("stop", type="str", choices=("stop", "remove"),
+                         description="a particle leaving the domain stops the run, or becomes a ghost"),
+    "domain_margin": Key(1.0, lo=0.0, hi=100.0, units="m", description="free space above the tank top"),
+    "wall_layers": Key(2, type="int", lo=1, hi=10, description="wall layers (pressure unknowns)"),
+}
+PARAM_KEYS: dict[str, Key] = {
+    name: Key(None, lo=spec[1], hi=spec[2], units=spec[3], description=spec[4])
+    for name, spec in PARAM_SPECS.items() if name != "dt"
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class CaseSpec:
+    name: str
+    description: str
+    keys: dict[str, Key]
+    build: Callable[[dict[str, Any]], "Geometry"]
+    dt: float  # default time step at dx = dx_ref, s (scaled with dx below it)
+    t_end: float
+    dx_ref: float = 0.01
+    defaults: dict = dataclasses.field(default_factory=dict)  # case-specific solver defaults
+
+
+@dataclasses.dataclass
+class Geometry:
+    """What a case builder returns: particles, probes, domain and a speed scale."""
+
+    position: np.ndarray
+    kind: np.ndarray
+    probes: tuple
+    domain_lo: tuple[float, float]
+    domain_hi: tuple[float, float]
+    speed_scale: float  # m/s, the fastest expected flow, for the a-priori Courant check
+    info: dict[str, Any]
+
+
+def _layers(s) -> tuple[int, int]:
+    r_max = max(s["re_pnd"], s["re_grad"], s["re_lap"])
+    return boundaries.layer_counts(r_max, s["wall_layers"])
+
+
+def _domain(width, height, s, l0, layers):
+    pad = (layers + 1) * l0
+    return (-pad, -pad), (width + pad, height + s["domain_margin"])
+
+
+def _nearest(pos, mask, target) -> int:
+    d = np.where(mask, np.sum((pos - np.asarray(target)) ** 2, axis=1), np.inf)
+    return int(np.argmin(d))
+
+
+def _build_hydrostatic(s) -> Geometry:
+    l0, w, h = s["dx"], s["tank_width"], s["depth"]
+    tank_h = max(s["tank_height"], h)
+    nw, nd = _layers(s)
+    wall, kinds = boundaries.open_tank(w, tank_h, l0, nw, nd)
+    fluid = boundaries.fluid_block(0.0, 0.0, boundaries.nodes(w, l0) * l0 - l0, h, l0)
+    pos = np.concatenate([fluid, wall])
+    kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), kinds])
+    first = np.zeros(len(pos), bool)
+    first[len(fluid):] = np.isclose(wall[:, 1], 0.0) & (kinds == Kind.WALL)
+    i = _nearest(pos, first, (w / 2, 0.0))
+    probes = (ParticlePressure(
+        "bottom_pressure", (i,), description=(
+            f"first-layer floor wall particle #{i} at x = {pos[i, 0]:.4f} m, z = {pos[i, 1]:.4f} m"
+            f" (analytic rho g H = {1000 * 9.81 * h:.1f} Pa for rho = 1000)")),)
+    lo, hi = _domain(w, tank_h, s, l0, nw + nd)
+    return Geometry(pos, kind, probes, lo, hi, math.sqrt(2 * 9.81 * h),
+                    {"probe_particle": {"bottom_pressure": i}})
+
+
+def _build_dam_break(s) -> Geometry:
+    l0 = s["dx"]
+    w, th, cw, ch = s["tank_width"], s["tank_height"], s["column_width"], s["column_height"]
+    if cw > w - l0:
+        raise ConfigError(f"column_width={cw:g} m does not fit the tank (tank_width={w:g} m): "
+                          f"need column_width <= tank_width - dx")
+    if ch > th:
+        raise ConfigError(f"column_height={ch:g} m exceeds tank_height={th:g} m")
+    for z in s["sensor_heights"]:
+        if not 0.0 <= z <= th:
+            raise ConfigError(f"sensor height {z:g} m is outside the right wall [0, {th:g}] m")
+    if boundaries.nodes(cw, l0) < 1 or boundaries.nodes(ch, l0) < 1:
+        raise ConfigError(f"dx={l0:g} m is too coarse for a {cw:g} x {ch:g} m column")
+    nw, nd = _layers(s)
+    wall, kinds = boundaries.open_tank(w, th, l0, nw, nd)
+    fluid = boundaries.fluid_block(0.0, 0.0, cw, ch, l0)
+    pos = np.concatenate([fluid, wall])
+    kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), kinds])
+    right = np.zeros(len(pos), bool)
+    right[len(fluid):] = np.isclose(wall[:, 0], boundaries.nodes(w, l0) * l0) & (kinds == Kind.WALL)
+    probes, chosen = [], {}
+    for name, z in [("wall_pressure", 0.02)] + [
+            (f"wall_pressure_{i + 1}", z) for i, z in enumerate(s["sensor_heights"])]:
+        i = _nearest(pos, right, (w, z))
+        chosen[name] = i
+        probes.append(ParticlePressure(name, (i,), description=(
+            f"first-layer right-wall particle #{i} at z = {pos[i, 1]:.4f} m (target {z:g} m)")))
+    probes.append(SurgeFront("front", 0.0, 0.0, band=1.5 * l0, description=(
+        "largest x of a fluid particle within 1.5 dx of the floor having >= 2 fluid neighbours "
+        "within the PND radius, from the left wall line")))
+    probes.append(ColumnHeight("column_height", 0.0, 0.0, band=1.5 * l0, description=(
+        "largest z of a fluid particle within 1.5 dx of the left wall having >= 2 fluid "
+        "neighbours, above the floor line")))
+    lo, hi = _domain(w, th, s, l0, nw + nd)
+    # speed scale: the Ritter surge-front speed 2 sqrt(g H), the fastest flow of a dam break
+    return Geometry(pos, kind, tuple(probes), lo, hi, 2 * math.sqrt(9.81 * ch),
+                    {"probe_particle": chosen})
+
+
+CASES: dict[str, CaseSpec] = {
+    "hydrostatic": CaseSpec(
+        "hydrostatic", "water at rest in a 0.5 m tank: PPE and wall check, noise at rest",
+        {"tank_width": Key(0.5, lo=0.0, hi=100.0, open_lo=True, units="m", description="tank width"),
+         "depth": Key(0.5, lo=0.0, hi=100.0, open_lo=True, units="m", description="water depth H"),
+         "tank_height": Key(0.6, lo=0.0, hi=100.0, open_lo=True, units="m", description="wall height")},
+        _build_hydrostatic, dt=1e-3, t_end=2.0),
+    "dam_break": CaseSpec(
+        "dam_break", "the study's 2D dam break: 0.4 x 0.8 m column in a 1 x 1 m tank",
+        {"tank_width": Key(1.0, lo=0.0, hi=100.0, open_lo=True, units="m", description="tank length"),
+         "tank_height": Key(1.0, lo=0.0, hi=100.0, open_lo=True, units="m", description="wall height"),
+         "column_width": Key(0.4, lo=0.0, hi=100.0, open_lo=True, units="m", description="water column width"),
+         "column_height": Key(0.8, lo=0.0, hi=100.0, open_lo=True, units="m", description="water column height"),
+         "sensor_heights": Key((), type="floats", lo=0.0, hi=100.0, units="m",
+                               description="extra right-wall probes wall_pressure_<i> at these heights")},
+        # dt = 1e-3 s (the study's) up to dx = 0.02, halved at the study's dx = 0.01 where the
+        # impact jet reaches Courant numbers > 1 at 1e-3 s. The run-up jet overtops the 1 m wall
+        # at dx = 0.01 (t > 0.6 s): splash leaving the open tank becomes ghosts, counted.
+        _build_dam_break, dt=1e-3, t_end=1.0, dx_ref=0.02,
+        defaults={"out_of_domain": "remove", "domain_margin": 2.0}),
+}
+
+
+def case_keys(name: str) -> dict[str, Key]:
+    """Every key ``make_case(name, ...)`` accepts."""
+    spec = _spec(name)
+    return {**spec.keys, **SOLVER_KEYS, **PARAM_KEYS}
+
+
+def _spec(name: str) -> CaseSpec:
+    if name not in CASES:
+        from .validation import suggest
+        raise ConfigError(f"unknown case {name!r}{suggest(name, CASES)}; valid cases: "
+                          f"{', '.join(CASES)}")
+    return CASES[name]
+
+
+def _auto_capacity(cfg_like: dict[str, float]) -> tuple[int, int]:
+    """Neighbour-table width and cell-row capacity with 30 % / 25 % headroom over the lattice."""
+    cutoff = max(cfg_like["re_pnd"], cfg_like["re_grad"], cfg_like["re_lap"]) + cfg_like["skin"]
+    k = lattice_reference(cutoff)["N0"]
+    k_cap = int(8 * math.ceil(1.3 * k / 8))
+    m_cap = int(8 * math.ceil(1.25 * 3 * cutoff**2 / 8))  # a row of three cells
+    return k_cap, m_cap
+
+
+def make_case(name: str, dtype=None, **overrides) -> Case:
+    """Build a case with ``overrides`` of any key in ``case_keys(name)``.
+
+    Args:
+      name: a key of ``CASES``.
+      dtype: floating dtype of the state (default: float64 when jax x64 is enabled, else
+        float32). float64 requires ``jax.config.update("jax_enable_x64", True)`` (the CLI does).
+      overrides: geometry, solver and parameter values, e.g. ``dx=0.02, model="bp", relax=0.2``.
+
+    Raises:
+      ConfigError: unknown name or key, a value out of range, or an impossible geometry.
+    """
+    spec = _spec(name)
+    s = check({**spec.defaults, **overrides}, case_keys(name), f"case {name!r}")
+    dtype = jnp.dtype(dtype or jnp.result_type(float))
+    if dtype == jnp.float64 and not jax.config.jax_enable_x64:
+        raise ConfigError("dtype=float64 needs 64-bit JAX: set JAX_ENABLE_X64=1 or call "
+                          "jax.config.update('jax_enable_x64', True) before building the case")
+    model = get_model(s["model"])
+    l0 = s["dx"]
+
+    geo = spec.build(s)
+    # time step: the case's default, scaled with dx below dx_ref so that the Courant estimate
+    # u dt / l0 stays the same; a user value is checked against the same estimate.
+    dt = s["dt"] if s["dt"] is not None else spec.dt * min(1.0, l0 / spec.dx_ref)
+    courant_est = geo.speed_scale * dt / l0
+    if courant_est > s["courant_max"]:
+        raise ConfigError(
+            f"dt={dt:g} s is above the stability limit for dx={l0:g} m: the Courant estimate "
+            f"u dt / dx = {courant_est:.2f} (u = {geo.speed_scale:.2f} m/s) exceeds courant_max={s['courant_max']:g}; "
+            f"use dt <= {s['courant_max'] * l0 / geo.speed_scale:.3g} s")
+    nu = s["nu"] if s["nu"] is not None else PARAM_SPECS["nu"][0]
+    if nu > 0 and dt > 0.25 * l0**2 / nu:
+        raise ConfigError(f"dt={dt:g} s exceeds the viscous limit 0.25 dx^2/nu = "
+                          f"{0.25 * l0**2 / nu:.3g} s")
+
+    k_auto, m_auto = _auto_capacity(s)
+    cfg = StaticConfig(
+        l0=l0, capacity=len(geo.position), domain_lo=geo.domain_lo, domain_hi=geo.domain_hi,
+        model=model.name, re_pnd=s["re_pnd"], re_grad=s["re_grad"], re_lap=s["re_lap"],
+        skin=s["skin"], max_neighbors=s["max_neighbors"] or k_auto,
+        cell_capacity=s["cell_capacity"] or m_auto,
+        clamp_negative=model.clamp_negative if s["clamp_negative"] is None else s["clamp_negative"],
+        collision=s["collision"],
+        cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
+        cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
+        out_of_domain=s["out_of_domain"])
+
+    values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
+    values.update(model.defaults)
+    values.update({k: s[k] for k in PARAM_KEYS if s[k] is not None})
+    values["dt"] = dt
+    params = make_params(dtype=dtype, **values)
+
+    cfg, state = initial_state(geo.position, geo.kind, cfg, dtype)
+    settings = {**{k: v for k, v in s.items() if k not in PARAM_KEYS}, **values,
+                "clamp_negative": cfg.clamp_negative, "cg_tol": cfg.cg_tol,
+                "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
+                **geo.info}
+    return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
+                settings=settings, t_end=spec.t_end)
+
+
+def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
+                  dtype) -> tuple[StaticConfig, ParticleState]:
+    """State at rest with the neighbour table and PND of the initial layout.
+
+    Capacities too small for the initial layout are grown here (a table is never truncated).
+
+    Returns:
+      (cfg, state): the configuration with the capacities actually used, and the state.
+
+    Raises:
+      ConfigError: a particle lies outside the domain.
+    """
+    from .state import GROWABLE, describe_status
+
+    n = len(position)
+    x = jnp.asarray(position, dtype)
+    active = jnp.ones(n, bool)
+    while True:
+        nbr, status = neighbors.build(x, active, cfg, jnp.int32(0))
+        bits = int(status)
+        if bits & ~int(GROWABLE):
+            raise ConfigError("initial layout: " + "; ".join(c for c, _ in describe_status(bits)))
+        if not bits:
+            break
+        cfg = grown(cfg, bits)
+    pairs = ops.make_pairs(x, nbr, active)
+    pnd = ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0, active))
+    zero = jnp.zeros((), dtype)
+    return cfg, ParticleState(
+        position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
+        pnd=pnd, pnd_prev=pnd, surface=jnp.full(n, Surface.INNER, jnp.int8),
+        kind=jnp.asarray(kind, jnp.int8), active=active, time=zero, step=jnp.int32(0),
+        status=jnp.int32(0), nbr=nbr, cg_iterations=jnp.int32(0), cg_residual=zero,
+        courant=zero)
+
+
+def grown(cfg: StaticConfig, bits: int) -> StaticConfig:
+    """``cfg`` with the capacities named by overflow ``bits`` grown by 1.5x."""
+    from .state import Status
+
+    k, m = cfg.max_neighbors, cfg.cell_capacity
+    if bits & Status.NEIGHBOR_OVERFLOW:
+        k = int(8 * math.ceil(1.5 * k / 8))
+    if bits & Status.CELL_OVERFLOW:
+        m = int(8 * math.ceil(1.5 * m / 8))
+    return cfg.replace(max_neighbors=k, cell_capacity=m)
+
+
+def regrow(cfg: StaticConfig, state: ParticleState, bits: int) -> tuple[StaticConfig, ParticleState]:
+    """Grow the capacities named by overflow ``bits`` and rebuild the table at the state's
+    positions. Used by the host driver before it redoes a chunk."""
+    cfg = grown(cfg, bits)
+    nbr, _ = neighbors.build(state.position, state.active, cfg, jnp.int32(0))
+    return cfg, state.replace(nbr=nbr)
+
+
+__all__ = ["Case", "CASES", "make_case", "case_keys", "initial_state", "regrow", "NeighborList"]

@@ -1,0 +1,123 @@
+"""Static configuration: everything that fixes array shapes or the compiled program.
+
+A :class:`StaticConfig` is hashable and passed to jitted functions as a static argument; a new
+value means a new compilation, so it holds only what genuinely changes the program: capacities,
+radii (they set the neighbour-table width), the pressure-model name, solver limits and the
+lattice reference values n0 and lambda derived from the radii.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+def lattice_reference(re_over_l0: float, dim: int = 2) -> dict[str, float]:
+    """Reference PND n0, Laplacian lambda/l0^2 and neighbour count N0 on a square lattice.
+
+    Particle i sits at the origin of a lattice of unit spacing with offsets -4..4 (enlarged when
+    the radius needs it) in each axis, as in MPS-Basic ``refvalues.cpp`` (``method.md`` §1).
+
+    Returns:
+      dict with ``n0`` = sum_j w(r_j), ``lam`` = sum_j r_j^2 w_j / sum_j w_j (in units of l0^2)
+      and ``N0`` = number of j with 0 < r_j < r_e.
+    """
+    m = max(4, int(math.ceil(re_over_l0)) + 1)
+    ax = np.arange(-m, m + 1, dtype=np.float64)
+    grids = np.meshgrid(*([ax] * dim), indexing="ij")
+    r = np.sqrt(sum(g**2 for g in grids)).ravel()
+    r = r[(r > 0) & (r < re_over_l0)]
+    w = re_over_l0 / r - 1.0
+    return {"n0": float(w.sum()), "lam": float((r**2 * w).sum() / w.sum()), "N0": float(r.size)}
+
+
+@dataclasses.dataclass(frozen=True)
+class StaticConfig:
+    """Shapes and program structure of one compiled simulation.
+
+    Attributes:
+      l0: initial particle spacing, m.
+      re_pnd, re_grad, re_lap: radii of the PND, gradient (and divergence) and Laplacian
+        operators, in units of l0 (defaults 2.1 / 2.1 / 3.1, the Koshizuka-lab sample code).
+      skin: extra neighbour-list radius, in units of l0: the table stays valid while no particle
+        has moved more than skin / 2 since it was built.
+      capacity: number of particle slots N.
+      max_neighbors: neighbour table width K.
+      cell_capacity: particles M in a row of three cells of the cell list.
+      domain_lo, domain_hi: corners of the neighbour-search domain, m; leaving it is an error.
+      model: pressure-model name (``bp``, ...), see :mod:`jaxmps.pressure_models`.
+      clamp_negative: set negative solved pressures to 0 (BP does; ``method.md`` §10.6).
+      collision: apply the collision model (§2.7).
+      cg_tol: relative residual |b - Ax| / |b| at which CG stops.
+      cg_maxiter: iteration limit; stopping above ``cg_tol`` sets a status bit.
+      courant_max: Courant number max|u| dt / l0 above which the run stops.
+      out_of_domain: ``"stop"``: a particle leaving the domain is an error; ``"remove"``: it
+        becomes a ghost (inactive) and is counted in the ``n_active`` diagnostic, as open MPS
+        codes do with splash thrown out of an open tank.
+    """
+
+    l0: float
+    capacity: int
+    domain_lo: tuple[float, float]
+    domain_hi: tuple[float, float]
+    model: str = "bp"
+    re_pnd: float = 2.1
+    re_grad: float = 2.1
+    re_lap: float = 3.1
+    skin: float = 0.3
+    max_neighbors: int = 48
+    cell_capacity: int = 24
+    clamp_negative: bool = True
+    collision: bool = True
+    cg_tol: float = 1e-8
+    cg_maxiter: int = 1000
+    courant_max: float = 1.0
+    out_of_domain: str = "stop"
+    dim: int = 2
+
+    @property
+    def r_max(self) -> float:
+        """Largest operator radius, m."""
+        return max(self.re_pnd, self.re_grad, self.re_lap) * self.l0
+
+    @property
+    def cutoff(self) -> float:
+        """Neighbour-list radius r_max + skin, m."""
+        return self.r_max + self.skin * self.l0
+
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        """Number of cells per axis (cell size >= cutoff)."""
+        return tuple(
+            max(1, int(math.floor((hi - lo) / self.cutoff)))
+            for lo, hi in zip(self.domain_lo, self.domain_hi)
+        )
+
+    def reference(self, which: str) -> dict[str, float]:
+        """Lattice n0 / lambda / N0 for ``which`` in {"pnd", "grad", "lap"}."""
+        return lattice_reference(getattr(self, f"re_{which}"), self.dim)
+
+    @property
+    def n0_pnd(self) -> float:
+        return self.reference("pnd")["n0"]
+
+    @property
+    def n0_grad(self) -> float:
+        return self.reference("grad")["n0"]
+
+    @property
+    def n0_lap(self) -> float:
+        return self.reference("lap")["n0"]
+
+    @property
+    def lam(self) -> float:
+        """Laplacian lambda, m^2."""
+        return self.reference("lap")["lam"] * self.l0**2
+
+    @property
+    def N0(self) -> float:
+        return self.reference("pnd")["N0"]
+
+    def replace(self, **changes) -> "StaticConfig":
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,238 @@
+"""Host-side drivers: ``simulate`` (chunks, output, progress, capacity growth) and the pure,
+differentiable ``rollout``.
+
+``simulate`` runs compiled chunks of ``lax.scan``; between chunks it checks the status bits,
+grows an overflowing neighbour or cell capacity and redoes the chunk (never dropping pairs),
+writes frames and probe samples to the run file, and updates the progress bar. A fatal bit
+(NaN, CG failure, particle out of the domain, Courant limit) stops the run with a
+:class:`SimulationError` after the output up to the last good chunk has been written.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time as _time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import __version__
+from .cases import Case, regrow
+from .io import Run, RunWriter
+from .solver import make_chunk, scan_steps
+from .state import GROWABLE, describe_status
+
+
+DIAGNOSTICS = ("cg_iterations", "cg_residual", "courant", "max_neighbors", "n_active")
+
+
+class SimulationError(RuntimeError):
+    """A run that failed numerically; ``step``, ``time`` and ``bits`` say where and why."""
+
+    def __init__(self, message: str, step: int, time: float, bits: int, run: Run | None = None):
+        super().__init__(message)
+        self.step, self.time, self.bits, self.run = step, time, bits, run
+
+
+class Progress:
+    """A one-line progress bar on stderr: steps, simulated time, steps/s, ETA."""
+
+    def __init__(self, total: int, dt: float, enabled: bool = True, stream=None):
+        self.total, self.dt, self.enabled = total, dt, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = self.last = _time.perf_counter()
+
+    def update(self, done: int) -> None:
+        now = _time.perf_counter()
+        if not self.enabled or (now - self.last < 0.25 and done < self.total):
+            return
+        self.last = now
+        el = now - self.t0
+        rate = done / el if el > 0 else 0.0
+        eta = (self.total - done) / rate if rate > 0 else float("nan")
+        frac = done / max(self.total, 1)
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        self.stream.write(f"\r[{bar}] {done}/{self.total} steps  t={done * self.dt:.3f} s  "
+                          f"{rate:.1f} steps/s  ETA {eta:.0f} s ")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _chunk_length(every: int, cap: int = 200) -> int:
+    """Largest divisor of ``every`` not above ``cap``: frames fall on chunk ends."""
+    return max(d for d in range(1, min(every, cap) + 1) if every % d == 0)
+
+
+def _probe_info(case: Case) -> dict[str, dict[str, str]]:
+    return {p.name: {"units": p.units, "description": p.description} for p in case.probes}
+
+
+def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | None = None,
+             every: int | None = None, progress: bool = False, keep_frames: bool = True,
+             max_growth: int = 6) -> Run:
+    """Run ``case`` to ``t_end`` (s) on the host driver.
+
+    Args:
+      case: from :func:`jaxmps.make_case`.
+      t_end: simulated time, s (default ``case.t_end``).
+      params: traced parameters (default ``case.params``).
+      out: HDF5 run file to write (and ``.xdmf`` beside it); None writes nothing.
+      every: save a frame every ``every`` steps (default: about 50 frames). Probes and
+        diagnostics are recorded every step.
+      progress: show a progress bar on stderr.
+      keep_frames: also keep frames in memory in the returned Run.
+      max_growth: how many times a capacity may grow before the run fails.
+
+    Returns:
+      Run with probes, diagnostics, frames and summary; ``run.state`` is the final state.
+
+    Raises:
+      SimulationError: a numerical failure (the output up to the last good chunk is written).
+    """
+    params = case.params if params is None else params
+    t_end = case.t_end if t_end is None else t_end
+    dt = float(params.dt)
+    n_steps = max(1, int(round(t_end / dt)))
+    every = every or max(1, n_steps // 50)
+    length = _chunk_length(every)
+    cfg = case.cfg
+    state = case.state
+    info = _probe_info(case)
+    writer = None
+    if out is not None:
+        writer = RunWriter(out, case=case.name, model=cfg.model, settings=case.settings,
+                           kind=np.asarray(state.kind), probe_info=info, dx=cfg.l0, dt=dt,
+                           t_end=n_steps * dt, version=__version__)
+    frames = {k: [] for k in ("time", "position", "velocity", "pressure", "active", "surface")}
+    samples: dict[str, list] = {}
+
+    def save_frame(s):
+        arrs = dict(time=float(s.time), position=np.asarray(s.position),
+                    velocity=np.asarray(s.velocity), pressure=np.asarray(s.pressure),
+                    active=np.asarray(s.active), surface=np.asarray(s.surface))
+        if writer:
+            writer.add_frame(**arrs)
+        if keep_frames:
+            for k, v in arrs.items():
+                frames[k].append(v)
+
+    def save_samples(outputs, n):
+        probe = {p.name: np.asarray(outputs[p.name])[:n] for p in case.probes}
+        diag = {k: np.asarray(outputs[k])[:n] for k in
+                DIAGNOSTICS}
+        t = np.asarray(outputs["time"], np.float64)[:n]
+        if writer:
+            writer.add_samples(t, probe, diag)
+        for k, v in {**probe, **diag, "time": t}.items():
+            samples.setdefault(k, []).append(v)
+
+    bar = Progress(n_steps, dt, enabled=progress)
+    wall0 = _time.perf_counter()
+    compile_s, growths, error = 0.0, 0, None
+    save_frame(state)
+    try:
+        done = 0
+        while done < n_steps:
+            n_valid = min(length, n_steps - done)
+            chunk = make_chunk(cfg, case.model, case.probes, length)
+            t0 = _time.perf_counter()
+            new, outputs = chunk(state, params, jnp.int32(n_valid))
+            bits = int(new.status)
+            if done == 0 and growths == 0:
+                compile_s = _time.perf_counter() - t0  # first call: compile + one chunk
+            if bits & GROWABLE:
+                growths += 1
+                if growths > max_growth:
+                    error = (bits, int(state.step), float(state.time))
+                    break
+                cfg, state = regrow(cfg, state, bits)
+                continue
+            taken = int(new.step) - int(state.step)
+            if bits:
+                save_samples(outputs, max(taken - 1, 0))
+                error = (bits, int(new.step), float(new.time))
+                break
+            save_samples(outputs, taken)
+            state = new
+            done += taken
+            if int(state.step) % every == 0 or done == n_steps:
+                save_frame(state)
+            if writer:
+                writer.flush()
+            bar.update(done)
+    finally:
+        bar.close()
+    wall = _time.perf_counter() - wall0
+    cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in samples.items()}
+    summary = {
+        "particles": case.kind_counts(), "steps": int(state.step), "simulated_time": float(state.time),
+        "wall_time_s": wall, "first_chunk_s": compile_s,
+        "ms_per_step": 1e3 * (wall - compile_s) / max(int(state.step) - length, 1)
+        if int(state.step) > length else 1e3 * wall / max(int(state.step), 1),
+        "cg_iterations_mean": float(np.mean(cat["cg_iterations"])) if cat.get("cg_iterations", np.zeros(0)).size else 0.0,
+        "cg_iterations_max": int(np.max(cat["cg_iterations"])) if cat.get("cg_iterations", np.zeros(0)).size else 0,
+        "courant_max": float(np.max(cat["courant"])) if cat.get("courant", np.zeros(0)).size else 0.0,
+        "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
+        "capacity_growths": growths,
+        "removed_particles": int(np.sum(np.asarray(case.state.active))) - int(np.sum(np.asarray(state.active))), "status": 0 if error is None else error[0],
+        "probe_extremes": {p.name: [float(np.min(cat[p.name])), float(np.max(cat[p.name]))]
+                           for p in case.probes if cat.get(p.name, np.zeros(0)).size},
+    }
+    run = Run(case=case.name, model=cfg.model, settings=case.settings,
+              probes={p.name: (cat.get("time", np.zeros(0)), cat.get(p.name, np.zeros(0)))
+                      for p in case.probes},
+              probe_info=info,
+              diagnostics={k: cat.get(k, np.zeros(0)) for k in DIAGNOSTICS},
+              frames={k: np.asarray(v) for k, v in frames.items()} if keep_frames else {},
+              kind=np.asarray(case.state.kind), summary=summary, path=out, state=state)
+    if writer:
+        writer.close(summary, complete=error is None)
+    if error is not None:
+        bits, step, t = error
+        causes = describe_status(bits)
+        msg = (f"run failed at step {step} (t = {t:.4f} s): "
+               + "; ".join(f"{c} -> {fix}" for c, fix in causes))
+        if bits & GROWABLE and growths > max_growth:
+            msg += f" (capacity grew {max_growth} times without fitting)"
+        if out:
+            msg += f"; output up to the last good frame is in {out}"
+        raise SimulationError(msg, step, t, bits, run)
+    return run
+
+
+def rollout(case: Case, params, n_steps: int, *, chunk: int = 50, state=None,
+            checkpoint: bool = True) -> dict[str, jax.Array]:
+    """Pure, jit-compatible and differentiable rollout of ``n_steps`` steps.
+
+    The steps are grouped into chunks of ``chunk`` steps; each chunk is wrapped in
+    ``jax.checkpoint`` so reverse-mode memory grows with the number of chunks, not steps.
+    Neighbour indices and surface flags are discrete and carry no gradient; the pressure solve
+    is differentiated through its adjoint linear solve.
+
+    Args:
+      case: static structure and initial state (``state`` overrides the latter).
+      params: traced :class:`~jaxmps.params.Params`.
+      n_steps: number of steps (static).
+
+    Returns:
+      dict name -> (n_steps, ...) arrays: every probe, the diagnostics, ``time``, and
+      ``status`` (the status bits after each step; nonzero means the rollout stopped there).
+      Capacities do not grow inside a rollout: check ``status`` (or use ``simulate``).
+    """
+    cfg, model, probes = case.cfg, case.model, case.probes
+    s0 = case.state if state is None else state
+    length = min(chunk, n_steps)
+    n_chunks = math.ceil(n_steps / length)
+
+    def one_chunk(s, c):
+        n_valid = jnp.minimum(length, n_steps - c * length)
+        return scan_steps(s, params, cfg, model, probes, length, n_valid)
+
+    body = jax.checkpoint(one_chunk) if checkpoint else one_chunk
+    _, outs = jax.lax.scan(body, s0, jnp.arange(n_chunks))
+    return jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:])[:n_steps], outs)

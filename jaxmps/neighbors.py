@@ -1,0 +1,125 @@
+"""Cell-list neighbour search at fixed capacity, with explicit overflow bits.
+
+The two-phase design of jax-md's ``partition``: the host chooses capacities (neighbour-table width
+K, particles per row of three cells M); :func:`build` runs under jit at those capacities and reports overflow
+instead of silently dropping pairs. The host driver grows the capacity and redoes the chunk.
+
+Algorithm (all fixed shapes, O(N K) memory):
+1. Cell of each particle on a uniform grid of cell size >= cutoff over the static domain.
+2. Sort particles by cell id; the three cells of one grid row next to particle i are one
+   contiguous range of the sorted order, so i's candidates are three ranges of at most M
+   particles each, (N, 3 M).
+3. Keep candidates closer than the cutoff and compact them into K columns.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .config import StaticConfig
+from .state import NeighborList, Status, set_status
+
+
+def cell_coords(position: jax.Array, cfg: StaticConfig) -> tuple[jax.Array, jax.Array]:
+    """Integer cell coordinates (N, 2), clipped into the grid, and the in-domain mask (N,)."""
+    lo = jnp.asarray(cfg.domain_lo, position.dtype)
+    hi = jnp.asarray(cfg.domain_hi, position.dtype)
+    shape = jnp.asarray(cfg.grid_shape)
+    cell_size = (hi - lo) / shape
+    inside = jnp.all((position >= lo) & (position <= hi), axis=1)
+    c = jnp.floor((position - lo) / cell_size).astype(jnp.int32)
+    return jnp.clip(c, 0, shape - 1), inside
+
+
+def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
+          status: jax.Array) -> tuple[NeighborList, jax.Array]:
+    """Build the neighbour table of every active particle.
+
+    Particles are sorted by cell id ``cx + nx * cy``, so the three cells ``cx-1 .. cx+1`` of one
+    grid row are one contiguous range of the sorted order: a particle's candidates are three
+    ranges of at most ``cfg.cell_capacity`` particles each (no per-cell table to scatter).
+
+    Args:
+      position: (N, 2) m.
+      active: (N,) bool; inactive slots neither have nor are neighbours.
+      cfg: static configuration (cutoff, capacities, domain).
+      status: () int32 status bits to update.
+
+    Returns:
+      (nbr, status): the table (padding index N) and status with NEIGHBOR_OVERFLOW,
+      CELL_OVERFLOW (a row of three cells holds more than ``cell_capacity`` particles) or
+      OUT_OF_DOMAIN set where they occurred.
+    """
+    n = position.shape[0]
+    nx, ny = cfg.grid_shape
+    n_cells = nx * ny
+    r_cap, k_cap = cfg.cell_capacity, cfg.max_neighbors
+    position = jax.lax.stop_gradient(position)  # neighbour indices are discrete: no gradient
+
+    cxy, inside = cell_coords(position, cfg)
+    if cfg.out_of_domain == "stop":  # else the step turns the particle into a ghost
+        status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(active & ~inside))
+    cell = jnp.where(active, cxy[:, 0] + nx * cxy[:, 1], n_cells)  # inactive sort last
+    order = jnp.argsort(cell).astype(jnp.int32)
+    start = jnp.searchsorted(cell[order], jnp.arange(n_cells + 1), side="left").astype(jnp.int32)
+
+    cx, cy = cxy[:, 0], cxy[:, 1]
+    x_lo, x_hi = jnp.maximum(cx - 1, 0), jnp.minimum(cx + 1, nx - 1)
+    cand, overflow = [], jnp.zeros((), bool)
+    for dy in (-1, 0, 1):
+        row = cy + dy
+        ok = (row >= 0) & (row < ny)
+        rowc = jnp.clip(row, 0, ny - 1) * nx
+        lo = start[rowc + x_lo]
+        hi = jnp.where(ok, start[rowc + x_hi + 1], lo)
+        overflow |= jnp.any(active & (hi - lo > r_cap))
+        slots = lo[:, None] + jnp.arange(r_cap, dtype=jnp.int32)[None]
+        cand.append(jnp.where(slots < hi[:, None], order[jnp.minimum(slots, n - 1)], n))
+    status = set_status(status, Status.CELL_OVERFLOW, overflow)
+    cand = jnp.concatenate(cand, axis=1)  # (N, 3 R)
+
+    pos_ext = jnp.concatenate([position, jnp.full((1, 2), jnp.inf, position.dtype)])
+    act_ext = jnp.concatenate([active, jnp.zeros((1,), bool)])
+    d = pos_ext[cand] - position[:, None, :]
+    r2 = jnp.sum(d * d, axis=-1)
+    keep = (r2 < cfg.cutoff**2) & act_ext[cand] & (cand != jnp.arange(n)[:, None]) & active[:, None]
+
+    count = jnp.sum(keep, axis=1).astype(jnp.int32)
+    status = set_status(status, Status.NEIGHBOR_OVERFLOW, jnp.max(count) > k_cap)
+    # compact the kept candidates into K columns with one flat scatter (dropped -> column K)
+    # (an int32 associative scan: XLA's CPU cumsum is quadratic in the row length)
+    csum = jax.lax.associative_scan(jnp.add, keep.astype(jnp.int32), axis=1)
+    slot = jnp.minimum(jnp.where(keep, csum - 1, k_cap), k_cap)
+    flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (k_cap + 1) + slot).ravel()
+    idx = jnp.full((n * (k_cap + 1),), n, jnp.int32).at[flat].set(cand.ravel(), mode="drop")
+    idx = idx.reshape(n, k_cap + 1)[:, :k_cap]
+    return NeighborList(idx=idx, ref_position=position, count=count), status
+
+
+def needs_rebuild(nbr: NeighborList, position: jax.Array, active: jax.Array,
+                  cfg: StaticConfig) -> jax.Array:
+    """True when some active particle moved more than skin / 2 since the table was built."""
+    disp2 = jnp.sum((position - nbr.ref_position) ** 2, axis=1)
+    return jnp.max(jnp.where(active, disp2, 0.0)) > (0.5 * cfg.skin * cfg.l0) ** 2
+
+
+def update(nbr: NeighborList, position: jax.Array, active: jax.Array, cfg: StaticConfig,
+           status: jax.Array) -> tuple[NeighborList, jax.Array]:
+    """Rebuild the table only if it may have become incomplete (Verlet-skin criterion)."""
+    return jax.lax.cond(
+        needs_rebuild(nbr, position, active, cfg),
+        lambda: build(position, active, cfg, status),
+        lambda: (nbr, status),
+    )
+
+
+def brute_force(position, active, cutoff):
+    """Reference O(N^2) neighbour sets (host, numpy): list of sets. For tests."""
+    import numpy as np
+
+    x = np.asarray(position)
+    a = np.asarray(active)
+    d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)
+    m = (d2 < cutoff**2) & a[:, None] & a[None, :]
+    np.fill_diagonal(m, False)
+    return [set(np.nonzero(row)[0].tolist()) for row in m]

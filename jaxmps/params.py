@@ -1,0 +1,78 @@
+"""Traced coefficients: everything a user may tune, differentiate or vmap over.
+
+``Params`` is a pytree whose leaves are 0-d arrays, so changing a value never recompiles and
+``jax.grad`` / ``jax.vmap`` work over any of them. Which leaves a pressure model reads is
+documented on the model (:mod:`jaxmps.pressure_models`); all models share one ``Params`` type so
+that switching models never changes the pytree structure.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+#: name -> (default, lower bound, upper bound, units, description). Bounds are inclusive and are
+#: checked on the host before compiling (:func:`jaxmps.validation.check_params`).
+PARAM_SPECS: dict[str, tuple[float, float, float, str, str]] = {
+    "dt": (1.0e-3, 1e-7, 0.1, "s", "time step"),
+    "rho": (1000.0, 1.0, 1e5, "kg/m^3", "fluid density"),
+    "nu": (1.0e-6, 0.0, 10.0, "m^2/s", "kinematic viscosity"),
+    "gx": (0.0, -100.0, 100.0, "m/s^2", "gravity, x component"),
+    "gz": (-9.81, -100.0, 100.0, "m/s^2", "gravity, z component"),
+    "beta": (0.97, 0.0, 1.0, "-", "free-surface threshold: n* < beta n0 (BP, IP1) or N < beta N0 (IP2)"),
+    "relax": (1.0, 0.0, 2.0, "-", "BP source relaxation gamma_r (1 = Koshizuka & Oka 1996)"),
+    "alpha": (0.45e-9, 0.0, 1e-5, "1/Pa", "Ikeda compressibility alpha (PPE diagonal + alpha/dt^2)"),
+    "collision_ratio": (0.5, 0.0, 1.0, "-", "collision distance r_c / l0"),
+    "restitution": (0.2, 0.0, 1.0, "-", "collision coefficient of restitution"),
+    "a0": (0.096, 0.0, 2.0, "-", "IP1 coefficient of the 0th-order (n^k - n0) term"),
+    "a1": (0.96, 0.0, 2.0, "-", "IP1 coefficient of the 1st-order (n^k - n^{k-1}) term"),
+    "a2": (0.96, 0.0, 2.0, "-", "IP1 coefficient of the 2nd-order (n* - 2n^k + n^{k-1}) term"),
+    "p_art": (100.0, 0.0, 1e5, "Pa", "IP1 artificial pressure"),
+    "p_art_cutoff": (0.7, 0.0, 1.0, "-", "IP1 artificial pressure off where n < p_art_cutoff n0"),
+    "gamma": (0.01, 0.0, 1.0, "-", "IP2 weight of the PND term"),
+    "c": (1.001, 1.0, 2.0, "-", "IP2 quasi-compressibility: PPE diagonal multiplier"),
+}
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """Traced physical and model coefficients (SI units, 0-d arrays). See ``PARAM_SPECS``."""
+
+    dt: jax.Array
+    rho: jax.Array
+    nu: jax.Array
+    gx: jax.Array
+    gz: jax.Array
+    beta: jax.Array
+    relax: jax.Array
+    alpha: jax.Array
+    collision_ratio: jax.Array
+    restitution: jax.Array
+    a0: jax.Array
+    a1: jax.Array
+    a2: jax.Array
+    p_art: jax.Array
+    p_art_cutoff: jax.Array
+    gamma: jax.Array
+    c: jax.Array
+
+    def replace(self, **changes) -> "Params":
+        return dataclasses.replace(self, **{k: jnp.asarray(v, dtype=getattr(self, k).dtype)
+                                            for k, v in changes.items()})
+
+    def to_dict(self) -> dict[str, float]:
+        return {f.name: float(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+PARAM_NAMES = tuple(f.name for f in dataclasses.fields(Params))
+assert set(PARAM_NAMES) == set(PARAM_SPECS)
+
+
+def make_params(dtype=None, **values: float) -> Params:
+    """Build ``Params`` from defaults overridden by ``values`` (unvalidated; see validation)."""
+    dtype = dtype or jnp.result_type(float)
+    merged = {k: spec[0] for k, spec in PARAM_SPECS.items()}
+    merged.update(values)
+    return Params(**{k: jnp.asarray(merged[k], dtype=dtype) for k in PARAM_NAMES})

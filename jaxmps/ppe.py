@@ -1,0 +1,149 @@
+"""The pressure Poisson equation (PPE) as a matrix-free symmetric positive-definite operator.
+
+Sign-flipped, divided by rho, as in MPS-Basic and the Koshizuka-lab sample code (``method.md``
+§2.2). For an inner row i (an unknown):
+
+    A_ii p_i - sum_{j inner} c_ij p_j = b_i,   c_ij = a_L w_lap(r_ij) / rho,  a_L = 2d/(lambda n0)
+    A_ii = diag_scale * sum_{j fluid or wall} c_ij + alpha / dt^2
+
+Surface neighbours add to A_ii but their columns are dropped (p_j = 0 there); surface and ignored
+rows are identity rows with b = 0. ``diag_scale`` is IP2's quasi-compressibility c (1 otherwise).
+With c_ij = c_ji the matrix is symmetric; it is positive definite when every connected cluster of
+inner particles touches a Dirichlet row or alpha > 0.
+
+The solve is Jacobi-preconditioned conjugate gradients in a ``lax.while_loop`` that reports its
+iteration count and final relative residual (``jax.scipy.sparse.linalg.cg`` reports neither). It is
+wrapped in ``lax.custom_linear_solve`` so that gradients go through the adjoint linear solve
+(implicit differentiation) rather than through the CG iterations.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from .operators import gather
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class PPESystem:
+    """One step's PPE in matrix-free form.
+
+    Attributes:
+      idx: (N, K) neighbour indices.
+      offdiag: (N, K) coefficients c_ij for inner-inner pairs (0 elsewhere), m/kg.
+      diag: (N,) A_ii for inner rows (m/kg), 1 for the others.
+      inner: (N,) bool, row is an unknown.
+      rhs: (N,) b_i, 1/s^2 (0 on non-inner rows).
+    """
+
+    idx: jax.Array
+    offdiag: jax.Array
+    diag: jax.Array
+    inner: jax.Array
+    rhs: jax.Array
+
+    def matvec(self, p: jax.Array) -> jax.Array:
+        """A p for a (N,) pressure vector, Pa -> 1/s^2."""
+        return self.diag * p - jnp.sum(self.offdiag * gather(p, self.idx), axis=1)
+
+
+def assemble_system(idx, w_lap, inner, member, rhs, rho, alpha, dt, a_lap,
+                    diag_scale=1.0) -> PPESystem:
+    """Build the matrix-free PPE.
+
+    Args:
+      idx: (N, K) neighbour indices.
+      w_lap: (N, K) weights at the Laplacian radius (any kinds; masked here).
+      inner: (N,) bool, rows that are unknowns.
+      member: (N,) bool, particles that are part of the system (fluid and wall, not ignored).
+      rhs: (N,) source b_i, 1/s^2 (used on inner rows only).
+      rho: density, kg/m^3; alpha: compressibility, 1/Pa; dt: time step, s.
+      a_lap: 2d / (lambda n0_lap), 1/m^2.
+      diag_scale: multiplier of sum_j c_ij on the diagonal (IP2's c).
+    """
+    c = (a_lap / rho) * w_lap * gather(member, idx, False)
+    diag = jnp.where(inner, diag_scale * jnp.sum(c, axis=1) + alpha / dt**2, 1.0)
+    offdiag = jnp.where(inner[:, None] & gather(inner, idx, False), c, 0.0)
+    return PPESystem(idx=idx, offdiag=offdiag, diag=diag, inner=inner,
+                     rhs=jnp.where(inner, rhs, 0.0))
+
+
+def dense_matrix(system: PPESystem):
+    """Assemble A as a dense numpy array (tests and small-system checks only)."""
+    import numpy as np
+
+    n = system.diag.shape[0]
+    a = np.diag(np.asarray(system.diag, dtype=np.float64))
+    idx = np.asarray(system.idx)
+    off = np.asarray(system.offdiag, dtype=np.float64)
+    rows = np.broadcast_to(np.arange(n)[:, None], idx.shape)
+    keep = idx < n
+    np.add.at(a, (rows[keep], idx[keep]), -off[keep])
+    return a
+
+
+def pcg(matvec, b, x0, inv_diag, tol, maxiter):
+    """Jacobi-preconditioned conjugate gradients.
+
+    Stops when |b - A x| <= tol |b| or after ``maxiter`` iterations.
+
+    Returns:
+      (x, iterations, relative_residual).
+    """
+    bnorm = jnp.sqrt(jnp.vdot(b, b))
+    tiny = jnp.finfo(b.dtype).tiny
+    r0 = b - matvec(x0)
+    z0 = inv_diag * r0
+    rz0 = jnp.vdot(r0, z0)
+    thresh2 = (tol * bnorm) ** 2
+
+    def cond(carry):
+        _, r, _, _, k = carry
+        return (jnp.vdot(r, r) > thresh2) & (k < maxiter)
+
+    def body(carry):
+        x, r, p, rz, k = carry
+        ap = matvec(p)
+        alpha = rz / jnp.maximum(jnp.vdot(p, ap), tiny)
+        x = x + alpha * p
+        r = r - alpha * ap
+        z = inv_diag * r
+        rz_new = jnp.vdot(r, z)
+        p = z + (rz_new / jnp.maximum(rz, tiny)) * p
+        return x, r, p, rz_new, k + 1
+
+    x, r, _, _, k = jax.lax.while_loop(cond, body, (x0, r0, z0, rz0, jnp.int32(0)))
+    # Report the true residual (the recurrence drifts slightly from it in floating point).
+    res = jnp.sqrt(jnp.vdot(b - matvec(x), b - matvec(x))) / jnp.maximum(bnorm, tiny)
+    return x, k, jnp.where(bnorm > 0, res, 0.0)
+
+
+def solve(system: PPESystem, x0: jax.Array, tol: float, maxiter: int):
+    """Solve A p = b; differentiable by the adjoint solve (A is symmetric).
+
+    Args:
+      system: the PPE of this step.
+      x0: (N,) warm start (the previous pressure), Pa; carries no gradient.
+      tol: relative residual at which to stop. Gradients are as accurate as this tolerance.
+      maxiter: iteration limit.
+
+    Returns:
+      (p, iterations, relative_residual).
+    """
+    x0 = jax.lax.stop_gradient(jnp.where(system.inner, x0, 0.0))
+    inv_diag = jax.lax.stop_gradient(1.0 / system.diag)
+
+    def _solve(matvec, b):
+        x, k, res = pcg(matvec, b, x0, inv_diag, tol, maxiter)
+        return x, (k, res)
+
+    def _solve_adjoint(matvec, b):  # cold start: the adjoint rhs is unrelated to x0
+        x, k, res = pcg(matvec, b, jnp.zeros_like(b), inv_diag, tol, maxiter)
+        return x, (k, res)
+
+    p, (k, res) = jax.lax.custom_linear_solve(
+        system.matvec, system.rhs, _solve, _solve_adjoint, symmetric=True, has_aux=True)
+    return p, k, res

@@ -1,0 +1,77 @@
+"""Probes: scalar measurements taken from the state after every step, inside the compiled scan.
+
+A probe is a frozen (hashable) dataclass with ``name``, ``units``, ``description`` and a
+``__call__(state, cfg) -> jax.Array``. Cases build them with the particle indices and geometry
+they need; the driver stores each as ``/probes/<name>`` in the run file.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from . import operators as ops
+from .config import StaticConfig
+from .state import Kind, ParticleState
+
+
+@dataclasses.dataclass(frozen=True)
+class ParticlePressure:
+    """Pressure of fixed particles (mean over ``indices``: one particle, or a sensor patch), Pa."""
+
+    name: str
+    indices: tuple[int, ...]
+    description: str = ""
+    units: str = "Pa"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        return jnp.mean(state.pressure[jnp.asarray(self.indices)])
+
+
+def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig) -> jax.Array:
+    """(N,) number of fluid neighbours within the PND radius (from the current table)."""
+    pairs = ops.make_pairs(state.position, state.nbr, state.active)
+    w = ops.weight(pairs, cfg.re_pnd * cfg.l0, state.active & (state.kind == Kind.FLUID))
+    return ops.neighbour_count(w)
+
+
+@dataclasses.dataclass(frozen=True)
+class SurgeFront:
+    """Surge front: largest x - x_wall of a fluid particle within ``band`` (m) of the floor that has
+    at least ``min_neighbors`` fluid neighbours within the PND radius (so isolated splash
+    particles are ignored), m."""
+
+    name: str
+    x_wall: float
+    z_floor: float
+    band: float
+    min_neighbors: int = 2
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        x, z = state.position[:, 0], state.position[:, 1]
+        ok = (state.active & (state.kind == Kind.FLUID) & (z < self.z_floor + self.band)
+              & (fluid_neighbour_count(state, cfg) >= self.min_neighbors))
+        return jnp.max(jnp.where(ok, x - self.x_wall, 0.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class ColumnHeight:
+    """Water height at a wall: largest z - z_floor of a fluid particle within ``band`` (m) of
+    the wall at ``x_wall`` with at least ``min_neighbors`` fluid neighbours, m."""
+
+    name: str
+    x_wall: float
+    z_floor: float
+    band: float
+    min_neighbors: int = 2
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        x, z = state.position[:, 0], state.position[:, 1]
+        ok = (state.active & (state.kind == Kind.FLUID) & (jnp.abs(x - self.x_wall) < self.band)
+              & (fluid_neighbour_count(state, cfg) >= self.min_neighbors))
+        return jnp.max(jnp.where(ok, z - self.z_floor, 0.0))

@@ -1,0 +1,182 @@
+"""The semi-implicit MPS step as a flat sequence of named phases, and chunked scans of it.
+
+Order as in the Koshizuka-lab sample code and MPS-Basic ``MPS::stepForward`` (``method.md`` §2.1):
+
+    neighbours -> explicit forces -> predict -> collisions -> number density -> surface ->
+    source -> solve -> clamp -> pressure gradient -> correct -> diagnostics
+
+Each phase runs under ``jax.named_scope`` so that a profile reads like the algorithm. The step is a
+pure function ``(state, params) -> state`` of fixed shapes; :func:`make_chunk` scans it
+``length`` times with no host round-trip, and skips every step after an error bit is set so that
+the host sees the state at the failing step.
+"""
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from . import neighbors
+from . import operators as ops
+from . import ppe
+from .config import StaticConfig
+from .params import Params
+from .pressure_models import PressureModel, StepContext
+from .state import Kind, ParticleState, Status, Surface, set_status
+
+
+def _masks(state: ParticleState):
+    fluid = state.active & (state.kind == Kind.FLUID)
+    member = state.active & ((state.kind == Kind.FLUID) | (state.kind == Kind.WALL)
+                             | (state.kind == Kind.STRUCTURE))
+    return fluid, member
+
+
+def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restitution, dt):
+    """Collision model (``method.md`` §2.7): approaching pairs closer than ``r_c`` (m) exchange
+    an impulse along the line of centres. Jacobi style (old velocities of j), equal fluid masses,
+    walls of infinite mass. Returns (u, x) of fluid particles after the correction."""
+    close = pairs.valid & (pairs.r < r_c)
+    e = pairs.rij / pairs.r[..., None]
+    vn = jnp.sum((velocity[:, None, :] - ops.gather(velocity, pairs.idx)) * e, axis=-1)
+    share = jnp.where(is_fluid_j, 0.5, 1.0) * (1.0 + restitution)  # reduced mass / m_i
+    impulse = jnp.where(close & (vn > 0), share * vn, 0.0)
+    du = -jnp.sum(impulse[..., None] * e, axis=1)
+    du = jnp.where(fluid[:, None], du, 0.0)
+    return velocity + du, position + dt * du
+
+
+def step(state: ParticleState, prm: Params, cfg: StaticConfig,
+         model: PressureModel) -> ParticleState:
+    """Advance every particle by one time step ``prm.dt``."""
+    dt, rho = prm.dt, prm.rho
+    fluid, member = _masks(state)
+    status = state.status
+    x, u = state.position, state.velocity
+    gravity = jnp.stack([prm.gx, prm.gz])
+
+    with jax.named_scope("neighbours_k"):
+        nbr, status = neighbors.update(state.nbr, x, state.active, cfg, status)
+        pairs = ops.make_pairs(x, nbr, state.active)
+
+    with jax.named_scope("explicit_forces"):
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+        visc = ops.laplacian(pairs, w_lap, u, cfg.n0_lap, cfg.lam, cfg.dim)
+        acc = jnp.where(fluid[:, None], gravity + prm.nu * visc, 0.0)
+
+    with jax.named_scope("predict"):
+        u_star = u + dt * acc
+        x_star = x + dt * jnp.where(fluid[:, None], u_star, 0.0)
+
+    with jax.named_scope("neighbours_star"):
+        nbr, status = neighbors.update(nbr, x_star, state.active, cfg, status)
+        pairs = ops.make_pairs(x_star, nbr, state.active)
+
+    if cfg.collision:
+        with jax.named_scope("collisions"):
+            is_fluid_j = ops.gather(state.kind == Kind.FLUID, pairs.idx, False)
+            u_star, x_star = collide(pairs, u_star, x_star, fluid, is_fluid_j,
+                                     prm.collision_ratio * cfg.l0, prm.restitution, dt)
+            pairs = ops.make_pairs(x_star, nbr, state.active)
+
+    with jax.named_scope("number_density"):
+        w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0, state.active)
+        n_star = ops.number_density(w_pnd)
+        w_grad = ops.weight(pairs, cfg.re_grad * cfg.l0, member)
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+
+    ctx = StepContext(cfg=cfg, prm=prm, pnd=state.pnd, pnd_prev=state.pnd_prev, pairs=pairs,
+                      w_pnd=w_pnd, w_grad=w_grad, w_lap=w_lap, n_star=n_star,
+                      velocity_star=u_star, member=member)
+
+    with jax.named_scope("surface"):
+        free = model.surface(ctx)
+        inner = member & ~free
+        flag = jnp.where(inner, Surface.INNER, jnp.where(free, Surface.SURFACE, Surface.IGNORED))
+
+    with jax.named_scope("solve"):
+        a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
+        system = ppe.assemble_system(pairs.idx, w_lap, inner, member, model.source(ctx), rho,
+                                     prm.alpha, dt, a_lap, model.diag_scale(ctx))
+        p, iters, res = ppe.solve(system, state.pressure, cfg.cg_tol, cfg.cg_maxiter)
+        not_conv = ((res > cfg.cg_tol) & (iters >= cfg.cg_maxiter)) | ~jnp.isfinite(res)
+        status = set_status(status, Status.CG_NOT_CONVERGED, not_conv)
+        p = jnp.where(inner, p, 0.0)
+        if cfg.clamp_negative:
+            p = jnp.maximum(p, 0.0)
+
+    with jax.named_scope("correct"):
+        grad_p = model.pressure_gradient(ctx, p)
+        acc_p = jnp.where(fluid[:, None], -grad_p / rho, 0.0)
+        u_new = u_star + dt * acc_p
+        x_new = x_star + dt**2 * acc_p
+
+    with jax.named_scope("diagnostics"):
+        pairs_new = ops.make_pairs(x_new, nbr, state.active)
+        pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0, state.active))
+        speed = jnp.sqrt(jnp.sum(jnp.where(fluid[:, None], u_new, 0.0) ** 2, axis=1))
+        courant = jnp.max(speed) * dt / cfg.l0
+        status = set_status(status, Status.COURANT, courant > cfg.courant_max)
+        finite = (jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(u_new))
+                  & jnp.all(jnp.isfinite(p)))
+        status = set_status(status, Status.NONFINITE, ~finite)
+        lo = jnp.asarray(cfg.domain_lo, x_new.dtype)
+        hi = jnp.asarray(cfg.domain_hi, x_new.dtype)
+        outside = state.active & ~jnp.all((x_new >= lo) & (x_new <= hi), axis=1)
+        if cfg.out_of_domain == "remove":
+            active = state.active & ~outside  # splash thrown out becomes a ghost
+        else:
+            active = state.active
+            status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(outside))
+
+    return state.replace(
+        position=x_new, velocity=jnp.where(fluid[:, None], u_new, u), pressure=p, active=active,
+        pnd=pnd_new, pnd_prev=state.pnd, surface=flag.astype(jnp.int8), time=state.time + dt,
+        step=state.step + 1, status=status, nbr=nbr, cg_iterations=iters.astype(jnp.int32),
+        cg_residual=res.astype(state.cg_residual.dtype), courant=courant.astype(state.courant.dtype))
+
+
+def diagnostics(state: ParticleState) -> dict[str, jax.Array]:
+    """Per-step solver diagnostics recorded beside the probes."""
+    return {
+        "cg_iterations": state.cg_iterations,
+        "cg_residual": state.cg_residual,
+        "courant": state.courant,
+        "max_neighbors": jnp.max(state.nbr.count),
+        "n_active": jnp.sum(state.active).astype(jnp.int32),
+        "status": state.status,
+    }
+
+
+def scan_steps(state, prm, cfg, model, probes, length, n_valid=None):
+    """Scan ``length`` steps; returns (final state, per-step outputs).
+
+    Steps with index >= ``n_valid`` (a traced int) or after an error bit is set are skipped, so a
+    single compiled chunk length serves every chunk of a run, the last one included.
+    Outputs: dict with one entry per probe name and per :func:`diagnostics` key, leading axis
+    ``length``, plus ``time``.
+    """
+    n_valid = length if n_valid is None else n_valid
+
+    def body(s, i):
+        go = (i < n_valid) & (s.status == 0)
+        s = jax.lax.cond(go, lambda t: step(t, prm, cfg, model), lambda t: t, s)
+        out = {p.name: p(s, cfg) for p in probes}
+        out.update(diagnostics(s))
+        out["time"] = s.time
+        return s, out
+
+    return jax.lax.scan(body, state, jnp.arange(length))
+
+
+@functools.lru_cache(maxsize=64)
+def make_chunk(cfg: StaticConfig, model: PressureModel, probes: tuple, length: int):
+    """Jitted ``chunk(state, params, n_valid) -> (state, outputs)``, cached per configuration
+    so that every run, test and notebook cell with the same shapes reuses one compilation."""
+
+    @jax.jit
+    def chunk(state, prm, n_valid):
+        return scan_steps(state, prm, cfg, model, probes, length, n_valid)
+
+    return chunk

@@ -1,0 +1,112 @@
+"""Validation of user input before anything is compiled or written.
+
+Every configuration value a user can set is declared once as a :class:`Key` (type, range, units,
+description). :func:`check` refuses unknown keys (with the valid list and a close-match
+suggestion) and out-of-range values with a :class:`ConfigError` whose message names the value and
+the valid range; the CLI turns it into exit code 2 without a traceback.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """Invalid user input: unknown name, bad value or impossible geometry."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Key:
+    """One settable configuration value.
+
+    Attributes:
+      default: value used when the user sets none.
+      type: ``float``, ``int``, ``bool``, ``str`` or ``floats`` (a list of floats).
+      lo, hi: inclusive range for numbers (each element for ``floats``).
+      units, description: documentation shown by ``jaxmps cases --keys``.
+      choices: allowed strings for ``str`` keys.
+      open_lo: the lower bound itself is excluded (e.g. dx > 0).
+    """
+
+    default: Any
+    type: str = "float"
+    lo: float = -math.inf
+    hi: float = math.inf
+    units: str = "-"
+    description: str = ""
+    choices: tuple[str, ...] = ()
+    open_lo: bool = False
+
+    def parse(self, name: str, value: Any) -> Any:
+        """Convert a string (from ``--set``) or Python value, and check its range."""
+        try:
+            if self.type == "floats":
+                if isinstance(value, str):
+                    value = [v for v in value.split(",") if v.strip()]
+                if isinstance(value, (int, float)):
+                    value = [value]
+                out = tuple(float(v) for v in value)
+                for v in out:
+                    self._check_number(name, v)
+                return out
+            if self.type == "bool":
+                if isinstance(value, str):
+                    low = value.strip().lower()
+                    if low not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
+                        raise ValueError
+                    return low in ("1", "true", "yes", "on")
+                return bool(value)
+            if self.type == "str":
+                value = str(value)
+                if self.choices and value not in self.choices:
+                    raise ConfigError(f"{name}={value!r} is not valid; choose one of: "
+                                      f"{', '.join(self.choices)}")
+                return value
+            if self.type == "int":
+                if isinstance(value, float) and not value.is_integer():
+                    raise ValueError
+                out = int(value)
+            else:
+                out = float(value)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name}={value!r} is not a valid {self.type}"
+                              f"{self._range_text()}") from None
+        self._check_number(name, out)
+        return out
+
+    def _range_text(self) -> str:
+        if self.type in ("str", "bool"):
+            return ""
+        lo = "(" if self.open_lo else "["
+        return f" (valid range {lo}{self.lo:g}, {self.hi:g}] {self.units})"
+
+    def _check_number(self, name: str, v: float) -> None:
+        if not math.isfinite(v):
+            raise ConfigError(f"{name}={v} is not a finite number{self._range_text()}")
+        if v < self.lo or v > self.hi or (self.open_lo and v <= self.lo):
+            raise ConfigError(f"{name}={v:g} is out of range{self._range_text()}")
+
+
+def suggest(name: str, valid) -> str:
+    close = difflib.get_close_matches(name, list(valid), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def check(overrides: dict[str, Any], keys: dict[str, Key], what: str) -> dict[str, Any]:
+    """Merge ``overrides`` into the defaults of ``keys``, refusing unknown names and bad values.
+
+    Returns the complete, parsed settings dictionary.
+    """
+    unknown = [k for k in overrides if k not in keys]
+    if unknown:
+        k = unknown[0]
+        raise ConfigError(f"unknown key {k!r} for {what}{suggest(k, keys)}; valid keys: "
+                          f"{', '.join(sorted(keys))}")
+    out = {k: key.default for k, key in keys.items()}
+    for k, v in overrides.items():
+        out[k] = keys[k].parse(k, v)
+    return out

@@ -1,0 +1,78 @@
+"""Cell-list neighbour table against brute force; overflow is reported, never silent."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxmps import neighbors
+from jaxmps.config import StaticConfig
+from jaxmps.state import Status
+
+L0 = 0.02
+
+
+def _cloud(n=600, seed=0):
+    """Random jittered cloud of density ~1/l0^2 in a 0.5 x 0.5 m box, with some inactive slots."""
+    rng = np.random.default_rng(seed)
+    x = rng.random((n, 2)) * 0.5
+    active = rng.random(n) > 0.1
+    return jnp.asarray(x), jnp.asarray(active)
+
+
+def _cfg(**kw):
+    base = dict(l0=L0, capacity=600, domain_lo=(-0.05, -0.05), domain_hi=(0.55, 0.55),
+                max_neighbors=64, cell_capacity=96)
+    base.update(kw)
+    return StaticConfig(**base)
+
+
+def _sets(nbr, n):
+    idx = np.asarray(nbr.idx)
+    return [set(int(j) for j in row if j < n) for row in idx]
+
+
+def test_cell_list_equals_brute_force():
+    x, active = _cloud()
+    cfg = _cfg()
+    nbr, status = jax.jit(lambda x, a: neighbors.build(x, a, cfg, jnp.int32(0)))(x, active)
+    assert int(status) == 0
+    ref = neighbors.brute_force(x, active, cfg.cutoff)
+    got = _sets(nbr, x.shape[0])
+    assert got == ref
+    np.testing.assert_array_equal(np.asarray(nbr.count), [len(s) for s in ref])
+
+
+def test_neighbor_overflow_sets_bit_and_count_is_true():
+    x, active = _cloud()
+    cfg = _cfg(max_neighbors=8)
+    nbr, status = neighbors.build(x, active, cfg, jnp.int32(0))
+    assert int(status) & Status.NEIGHBOR_OVERFLOW
+    ref = neighbors.brute_force(x, active, cfg.cutoff)
+    # the count is the true number even though only 8 fit: the host can size the regrowth
+    assert int(np.max(np.asarray(nbr.count))) == max(len(s) for s in ref) > 8
+
+
+def test_cell_overflow_sets_bit():
+    x, active = _cloud()
+    nbr, status = neighbors.build(x, active, _cfg(cell_capacity=4), jnp.int32(0))
+    assert int(status) & Status.CELL_OVERFLOW
+
+
+def test_out_of_domain_sets_bit():
+    x, active = _cloud()
+    x = x.at[3].set(jnp.array([5.0, 5.0]))
+    active = active.at[3].set(True)
+    _, status = neighbors.build(x, active, _cfg(), jnp.int32(0))
+    assert int(status) & Status.OUT_OF_DOMAIN
+
+
+def test_update_rebuilds_only_past_half_skin():
+    x, active = _cloud()
+    cfg = _cfg()
+    nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0))
+    small = x + 0.2 * cfg.skin * cfg.l0
+    assert not bool(neighbors.needs_rebuild(nbr, small, active, cfg))
+    big = x.at[0].add(0.6 * cfg.skin * cfg.l0)
+    assert bool(neighbors.needs_rebuild(nbr, big, active, cfg))
+    nbr2, _ = neighbors.update(nbr, big, active, cfg, jnp.int32(0))
+    assert _sets(nbr2, 600) == neighbors.brute_force(big, active, cfg.cutoff)

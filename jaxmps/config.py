@@ -55,6 +55,9 @@ class StaticConfig:
       out_of_domain: ``"stop"``: a particle leaving the domain is an error; ``"remove"``: it
         becomes a ghost (inactive) and is counted in the ``n_active`` diagnostic, as open MPS
         codes do with splash thrown out of an open tank.
+      preconditioner: ``"jacobi"`` or ``"two_level"`` (:func:`jaxmps.ppe.two_level`).
+      coarse_cell: aggregate size of the two-level preconditioner, in units of l0.
+      coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold.
     """
 
     l0: float
@@ -74,6 +77,9 @@ class StaticConfig:
     cg_maxiter: int = 1000
     courant_max: float = 1.0
     out_of_domain: str = "stop"
+    preconditioner: str = "jacobi"
+    coarse_cell: float = 4.0
+    coarse_capacity: int = 256
     dim: int = 2
 
     @property
@@ -93,6 +99,13 @@ class StaticConfig:
             max(1, int(math.floor((hi - lo) / self.cutoff)))
             for lo, hi in zip(self.domain_lo, self.domain_hi)
         )
+
+    @property
+    def coarse_shape(self) -> tuple[int, int]:
+        """Aggregate grid of the two-level preconditioner over the domain."""
+        h = self.coarse_cell * self.l0
+        return tuple(int(math.ceil((hi - lo) / h)) + 1
+                     for lo, hi in zip(self.domain_lo, self.domain_hi))
 
     def reference(self, which: str) -> dict[str, float]:
         """Lattice n0 / lambda / N0 for ``which`` in {"pnd", "grad", "lap"}."""

@@ -78,11 +78,14 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     status = set_status(status, Status.CELL_OVERFLOW, overflow)
     cand = jnp.concatenate(cand, axis=1)  # (N, 3 R)
 
-    pos_ext = jnp.concatenate([position, jnp.full((1, 2), jnp.inf, position.dtype)])
-    act_ext = jnp.concatenate([active, jnp.zeros((1,), bool)])
-    d = pos_ext[cand] - position[:, None, :]
-    r2 = jnp.sum(d * d, axis=-1)
-    keep = (r2 < cfg.cutoff**2) & act_ext[cand] & (cand != jnp.arange(n)[:, None]) & active[:, None]
+    # inactive slots and the padding index sit at infinity, so the distance test drops them;
+    # coordinates are gathered one at a time (XLA's CPU gather of (N, C, 2) rows is ~8x slower)
+    inf = jnp.asarray(jnp.inf, position.dtype)
+    r2 = 0.0
+    for c in range(position.shape[1]):
+        pc = jnp.concatenate([jnp.where(active, position[:, c], inf), inf[None]])
+        r2 = r2 + (pc[cand] - position[:, c:c + 1]) ** 2
+    keep = (r2 < cfg.cutoff**2) & (cand != jnp.arange(n)[:, None]) & active[:, None]
 
     count = jnp.sum(keep, axis=1).astype(jnp.int32)
     status = set_status(status, Status.NEIGHBOR_OVERFLOW, jnp.max(count) > k_cap)

@@ -41,7 +41,14 @@ class Pairs:
 
 
 def gather(values: jax.Array, idx: jax.Array, fill=0) -> jax.Array:
-    """values[idx] with padding index N mapped to ``fill``; (N, ...) -> (N, K, ...)."""
+    """values[idx] with padding index N mapped to ``fill``; (N,) or (N, c) -> (N, K) or (N, K, c).
+
+    Vector fields are gathered one component at a time: XLA's CPU gather of short rows is
+    several times slower than c scalar gathers (measured: 5.7 ms vs 0.7 ms for (4428, 144, 2)).
+    """
+    if values.ndim == 2:
+        return jnp.stack([jnp.take(values[:, c], idx, mode="fill", fill_value=fill)
+                          for c in range(values.shape[1])], axis=-1)
     return jnp.take(values, idx, axis=0, mode="fill", fill_value=fill)
 
 

@@ -11,8 +11,9 @@ rows are identity rows with b = 0. ``diag_scale`` is IP2's quasi-compressibility
 With c_ij = c_ji the matrix is symmetric; it is positive definite when every connected cluster of
 inner particles touches a Dirichlet row or alpha > 0.
 
-The solve is Jacobi-preconditioned conjugate gradients in a ``lax.while_loop`` that reports its
-iteration count and final relative residual (``jax.scipy.sparse.linalg.cg`` reports neither). It is
+The solve is preconditioned conjugate gradients (Jacobi, or a two-level aggregation
+preconditioner) in a ``lax.while_loop`` that reports its iteration count and final relative
+residual (``jax.scipy.sparse.linalg.cg`` reports neither). It is
 wrapped in ``lax.custom_linear_solve`` so that gradients go through the adjoint linear solve
 (implicit differentiation) rather than through the CG iterations.
 """
@@ -85,18 +86,23 @@ def dense_matrix(system: PPESystem):
     return a
 
 
-def pcg(matvec, b, x0, inv_diag, tol, maxiter):
-    """Jacobi-preconditioned conjugate gradients.
+def pcg(matvec, b, x0, precond, tol, maxiter):
+    """Preconditioned conjugate gradients.
 
-    Stops when |b - A x| <= tol |b| or after ``maxiter`` iterations.
+    Args:
+      matvec: x -> A x (A symmetric positive definite).
+      b, x0: (N,) right-hand side and initial guess.
+      precond: r -> M^-1 r, a symmetric positive-definite preconditioner.
+      tol: stop when |b - A x| <= tol |b|. maxiter: iteration limit.
 
     Returns:
-      (x, iterations, relative_residual).
+      (x, iterations, relative_residual): the residual is recomputed from x (the recurrence
+      drifts slightly from it in floating point).
     """
     bnorm = jnp.sqrt(jnp.vdot(b, b))
     tiny = jnp.finfo(b.dtype).tiny
     r0 = b - matvec(x0)
-    z0 = inv_diag * r0
+    z0 = precond(r0)
     rz0 = jnp.vdot(r0, z0)
     thresh2 = (tol * bnorm) ** 2
 
@@ -110,18 +116,83 @@ def pcg(matvec, b, x0, inv_diag, tol, maxiter):
         alpha = rz / jnp.maximum(jnp.vdot(p, ap), tiny)
         x = x + alpha * p
         r = r - alpha * ap
-        z = inv_diag * r
+        z = precond(r)
         rz_new = jnp.vdot(r, z)
         p = z + (rz_new / jnp.maximum(rz, tiny)) * p
         return x, r, p, rz_new, k + 1
 
     x, r, _, _, k = jax.lax.while_loop(cond, body, (x0, r0, z0, rz0, jnp.int32(0)))
-    # Report the true residual (the recurrence drifts slightly from it in floating point).
-    res = jnp.sqrt(jnp.vdot(b - matvec(x), b - matvec(x))) / jnp.maximum(bnorm, tiny)
+    res_vec = b - matvec(x)
+    res = jnp.sqrt(jnp.vdot(res_vec, res_vec)) / jnp.maximum(bnorm, tiny)
     return x, k, jnp.where(bnorm > 0, res, 0.0)
 
 
-def solve(system: PPESystem, x0: jax.Array, tol: float, maxiter: int):
+def jacobi(system: PPESystem):
+    """M^-1 r = r / A_ii."""
+    inv_diag = 1.0 / system.diag
+    return lambda r: inv_diag * r
+
+
+def aggregates(position, inner, cell: float, lo, shape, capacity: int):
+    """Aggregate index of every inner row: the square cell of side ``cell`` (m) it lies in,
+    numbered compactly among occupied cells. Non-inner rows (and cells beyond ``capacity``)
+    get index ``capacity`` (no coarse correction).
+
+    Returns:
+      (agg (N,) int32, n_occupied () int32).
+    """
+    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
+    c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
+    big = shape[0] * shape[1]
+    raw = jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], big)
+    uniq = jnp.unique(raw, size=capacity + 1, fill_value=big)
+    agg = jnp.searchsorted(uniq, raw).astype(jnp.int32)
+    agg = jnp.where(inner & (agg < capacity), agg, capacity)
+    return agg, jnp.sum(uniq < big).astype(jnp.int32)
+
+
+def two_level(system: PPESystem, agg: jax.Array, capacity: int, omega: float = 2.0 / 3.0,
+              additive: bool = False):
+    """Symmetric two-level preconditioner: damped-Jacobi pre-smoothing, an exact coarse
+    correction on aggregates (piecewise-constant prolongation P, coarse matrix P^T A P
+    factorised by Cholesky), damped-Jacobi post-smoothing (``performance.md``: the iteration
+    count then barely grows with resolution). Costs two extra matvecs per CG iteration.
+
+    Args:
+      agg: (N,) aggregate index per row (``capacity`` = none), from :func:`aggregates`.
+      capacity: number of coarse unknowns (static).
+      omega: Jacobi damping; < 2 / lambda_max(D^-1 A) keeps M positive definite
+        (lambda_max <= 2 for this diagonally dominant A).
+    """
+    nc = capacity
+    inv_d = omega / system.diag
+    jagg = gather(agg, system.idx, nc)
+    ac = jnp.zeros((nc + 1, nc + 1), system.diag.dtype)
+    ac = ac.at[agg, agg].add(jnp.where(system.inner, system.diag, 0.0))
+    ac = ac.at[jnp.broadcast_to(agg[:, None], jagg.shape), jagg].add(-system.offdiag)
+    ac = ac[:nc, :nc]
+    empty = jnp.diagonal(ac) <= 0
+    ac = ac + jnp.diag(jnp.where(empty, 1.0, 0.0))
+    chol = jnp.linalg.cholesky(ac)
+
+    def coarse(r):
+        rc = jax.ops.segment_sum(r, agg, nc + 1)[:nc]
+        y = jax.scipy.linalg.cho_solve((chol, True), rc)
+        return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
+
+    if additive:  # M^-1 = D^-1 + P Ac^-1 P^T: one matvec per CG iteration, more iterations
+        inv_full = 1.0 / system.diag
+        return lambda r: inv_full * r + coarse(r)
+
+    def apply(r):
+        z = inv_d * r
+        z = z + coarse(r - system.matvec(z))
+        return z + inv_d * (r - system.matvec(z))
+
+    return apply
+
+
+def solve(system: PPESystem, x0: jax.Array, tol: float, maxiter: int, precond=None):
     """Solve A p = b; differentiable by the adjoint solve (A is symmetric).
 
     Args:
@@ -129,19 +200,22 @@ def solve(system: PPESystem, x0: jax.Array, tol: float, maxiter: int):
       x0: (N,) warm start (the previous pressure), Pa; carries no gradient.
       tol: relative residual at which to stop. Gradients are as accurate as this tolerance.
       maxiter: iteration limit.
+      precond: r -> M^-1 r (default Jacobi). It only steers the iteration: no gradient flows
+        through it.
 
     Returns:
       (p, iterations, relative_residual).
     """
     x0 = jax.lax.stop_gradient(jnp.where(system.inner, x0, 0.0))
-    inv_diag = jax.lax.stop_gradient(1.0 / system.diag)
+    if precond is None:
+        precond = jacobi(jax.lax.stop_gradient(system))
 
     def _solve(matvec, b):
-        x, k, res = pcg(matvec, b, x0, inv_diag, tol, maxiter)
+        x, k, res = pcg(matvec, b, x0, precond, tol, maxiter)
         return x, (k, res)
 
     def _solve_adjoint(matvec, b):  # cold start: the adjoint rhs is unrelated to x0
-        x, k, res = pcg(matvec, b, jnp.zeros_like(b), inv_diag, tol, maxiter)
+        x, k, res = pcg(matvec, b, jnp.zeros_like(b), precond, tol, maxiter)
         return x, (k, res)
 
     p, (k, res) = jax.lax.custom_linear_solve(

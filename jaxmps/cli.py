@@ -26,7 +26,7 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a case and write an HDF5 run file")
     r.add_argument("case")
-    r.add_argument("--model", help="pressure model (bp)")
+    r.add_argument("--model", help="pressure model: bp (default), ip1, ip2")
     r.add_argument("--dx", type=str, help="particle spacing, m")
     r.add_argument("--dt", type=str, help="time step, s")
     r.add_argument("--t-end", type=str, help="simulated time, s")

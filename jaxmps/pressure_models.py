@@ -106,7 +106,74 @@ class BP(PressureModel):
         return ctx.prm.relax * (ctx.n_star - n0) / (n0 * ctx.prm.dt**2)
 
 
-MODELS: dict[str, PressureModel] = {m.name: m for m in (BP(),)}
+class IP1(PressureModel):
+    """Kondo & Koshizuka (2008/2011) three-term relaxed source (``method.md`` §3, [G]).
+
+    The BP deviation (n* - n0) splits exactly by order of time difference, using the stored PND
+    history n^{k-1}, n^k and the predicted n*::
+
+        b_i = [a2 (n* - 2 n^k + n^{k-1}) + a1 (n^k - n^{k-1}) + a0 (n^k - n0)] / (n0 dt^2)
+
+    so a0 = a1 = a2 = 1 gives BP's source exactly. The paper's a0, a1, a2 = 0.096, 0.96, 0.96
+    make the density-error update over-damped (roots 0.90 and 0.045) instead of dead-beat.
+    Surface: n* < beta n0 with beta = 0.8. Artificial pressure P_a (``p_art`` = 100 Pa) on
+    particles with n* >= ``p_art_cutoff`` n0 enters only the gradient, as the symmetric pair term
+    (P_a,i + P_a,j): a weak short-range repulsion that stops clustering. (The alternative, an
+    offset of p_j against p_hat_i, cancels for a uniform offset and is not used.)
+    Collision distance 0.7 l0.
+    """
+
+    name = "ip1"
+    description = "Kondo-Koshizuka three-term source (a0, a1, a2), artificial pressure, surface n* < 0.8 n0"
+    defaults = {"beta": 0.8, "collision_ratio": 0.7}
+
+    def source(self, ctx: StepContext) -> jax.Array:
+        prm, n0 = ctx.prm, ctx.cfg.n0_pnd
+        nk, nkm1 = ctx.pnd, ctx.pnd_prev
+        dev = (prm.a2 * (ctx.n_star - 2 * nk + nkm1) + prm.a1 * (nk - nkm1)
+               + prm.a0 * (nk - n0))
+        return dev / (n0 * prm.dt**2)
+
+    def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
+        base = super().pressure_gradient(ctx, p)
+        dense = jax.lax.stop_gradient(ctx.n_star) >= ctx.prm.p_art_cutoff * ctx.cfg.n0_pnd
+        pa = jnp.where(dense & ctx.member, ctx.prm.p_art, 0.0)
+        pair = pa[:, None] + ops.gather(pa, ctx.pairs.idx)
+        coef = pair * ctx.w_grad / ctx.pairs.r**2
+        return base + (ctx.cfg.dim / ctx.cfg.n0_grad) * jnp.sum(coef[..., None] * ctx.pairs.rij, 1)
+
+
+class IP2(PressureModel):
+    """Tanaka & Masunaga (2010) mixed source (``method.md`` §4)::
+
+        b_i = -(1/dt) <div u*>_i + gamma (n^k_i - n0) / (n0 dt^2)
+
+    (the divergence-free term with the gradient radius over fluid and walls, plus gamma = 0.01 of
+    the PND deviation at step k), the PPE diagonal multiplied by the quasi-compressibility
+    c = 1.001 (inner rows only), no Ikeda alpha (alpha = 0). Surface: neighbour count
+    N_i < beta N0 with beta = 0.8 (count within the PND radius). The DF term carries weight 1, as
+    in Tanaka & Masunaga; polymps weights it by (1 - gamma), 1 % different at gamma = 0.01.
+    """
+
+    name = "ip2"
+    description = "Tanaka-Masunaga divergence-free + gamma PND source, diagonal x c, surface N < 0.8 N0"
+    defaults = {"beta": 0.8, "collision_ratio": 0.5, "alpha": 0.0}
+
+    def surface(self, ctx: StepContext) -> jax.Array:
+        count = ops.neighbour_count(jax.lax.stop_gradient(ctx.w_pnd))
+        return ctx.member & (count < ctx.prm.beta * ctx.cfg.N0)
+
+    def source(self, ctx: StepContext) -> jax.Array:
+        prm, n0 = ctx.prm, ctx.cfg.n0_pnd
+        div = ops.divergence(ctx.pairs, ctx.w_grad, ctx.velocity_star, ctx.cfg.n0_grad,
+                             ctx.cfg.dim)
+        return -div / prm.dt + prm.gamma * (ctx.pnd - n0) / (n0 * prm.dt**2)
+
+    def diag_scale(self, ctx: StepContext):
+        return ctx.prm.c
+
+
+MODELS: dict[str, PressureModel] = {m.name: m for m in (BP(), IP1(), IP2())}
 
 
 def get_model(name: str) -> PressureModel:

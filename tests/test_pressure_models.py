@@ -1,0 +1,109 @@
+"""Pressure-model strategies: IP1 reduces to BP, IP2's diagonal scaling, the surface tests."""
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmps
+from jaxmps import operators as ops
+from jaxmps import ppe, solver
+from jaxmps.pressure_models import MODELS, StepContext
+
+
+def _context(case, jitter=0.0):
+    """A StepContext at the case's initial state, positions jittered for a nontrivial source."""
+    s, cfg, prm = case.state, case.cfg, case.params
+    x = s.position
+    if jitter:
+        rng = np.random.default_rng(0)
+        fluid = np.asarray(s.kind) == 0
+        x = x + jnp.asarray(np.where(fluid[:, None], rng.normal(0, jitter * cfg.l0, x.shape), 0))
+    fluid, member = solver._masks(s)
+    pairs = ops.make_pairs(x, s.nbr, s.active)
+    w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0, s.active)
+    w_grad = ops.weight(pairs, cfg.re_grad * cfg.l0, member)
+    w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+    n_star = ops.number_density(w_pnd)
+    u = jnp.asarray(np.random.default_rng(1).normal(0, 0.1, x.shape))
+    pnd_prev = s.pnd * 0.999
+    return StepContext(cfg, prm, s.pnd, pnd_prev, pairs, w_pnd, w_grad, w_lap, n_star, u, member)
+
+
+def test_models_are_registered_and_hashable():
+    assert set(MODELS) == {"bp", "ip1", "ip2"}
+    assert len({hash(m) for m in MODELS.values()}) == 3
+
+
+def test_ip1_with_unit_coefficients_is_bp(hydro_case):
+    ctx = _context(hydro_case, jitter=0.05)
+    ones = ctx.prm.replace(a0=1.0, a1=1.0, a2=1.0, relax=1.0)
+    c1 = dataclasses.replace(ctx, prm=ones)
+    b_bp = MODELS["bp"].source(c1)
+    b_ip1 = MODELS["ip1"].source(c1)
+    np.testing.assert_allclose(np.asarray(b_ip1), np.asarray(b_bp), rtol=1e-9,
+                               atol=1e-9 * float(jnp.abs(b_bp).max()))
+    assert float(jnp.abs(b_bp).max()) > 0  # a nontrivial source
+    # the paper's coefficients weight the terms differently
+    b_paper = MODELS["ip1"].source(ctx)
+    assert not np.allclose(np.asarray(b_paper), np.asarray(b_bp))
+
+
+def test_ip1_artificial_pressure_is_zero_on_a_uniform_interior(hydro_case):
+    """The pair term (P_a,i + P_a,j) cancels on a full symmetric neighbourhood (no force at rest)
+    and pushes edge particles inward-out only where the neighbourhood is incomplete."""
+    ctx = _context(hydro_case)
+    g = MODELS["ip1"].pressure_gradient(ctx, jnp.zeros(ctx.pnd.shape))
+    fluid = np.asarray(hydro_case.state.kind) == 0
+    z = np.asarray(hydro_case.state.position)[:, 1]
+    # full neighbourhood, and no neighbour near the free surface (where P_a switches off)
+    deep = z < z[fluid].max() - 3 * hydro_case.cfg.l0
+    interior = fluid & deep & (np.asarray(ctx.n_star) > 0.999 * hydro_case.cfg.n0_pnd)
+    assert interior.sum() > 100
+    assert np.abs(np.asarray(g)[interior]).max() < 1e-8
+    assert np.abs(np.asarray(g)[fluid]).max() > 1.0  # at the free surface it acts
+
+
+def test_ip2_diagonal_scaling_on_assembled_matrix(hydro_case):
+    ctx = _context(hydro_case)
+    cfg, prm = hydro_case.cfg, hydro_case.params
+    inner = ctx.member & ~MODELS["ip2"].surface(ctx)
+    a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
+    args = (ctx.pairs.idx, ctx.w_lap, inner, ctx.member, jnp.zeros(inner.shape), prm.rho, 0.0,
+            prm.dt, a_lap)
+    a1 = ppe.dense_matrix(ppe.assemble_system(*args, diag_scale=1.0))
+    ac = ppe.dense_matrix(ppe.assemble_system(*args, diag_scale=1.001))
+    inn = np.asarray(inner)
+    np.testing.assert_allclose(np.diag(ac)[inn], 1.001 * np.diag(a1)[inn], rtol=1e-14)
+    np.testing.assert_array_equal(np.diag(ac)[~inn], 1.0)  # Dirichlet rows untouched
+    off = ~np.eye(len(inn), dtype=bool)
+    np.testing.assert_array_equal(ac[off], a1[off])
+    assert np.linalg.eigvalsh(ac).min() > 0
+
+
+@pytest.mark.parametrize("model", ["bp", "ip1", "ip2"])
+def test_surface_flags_on_a_lattice_with_a_free_edge(hydro_case, model):
+    """Hydrostatic start: the top row of the water (the free edge) is surface, the interior
+    rows are not (BP: n < 0.97 n0; IP1: n < 0.8 n0; IP2: N < 0.8 N0)."""
+    case = jaxmps.make_case("hydrostatic", dx=0.02, model=model)
+    ctx = _context(case)
+    free = np.asarray(case.model.surface(ctx))
+    x = np.asarray(case.state.position)
+    fluid = np.asarray(case.state.kind) == 0
+    top = x[fluid, 1].max()
+    assert np.all(free[fluid & np.isclose(x[:, 1], top)])
+    deep = fluid & (x[:, 1] < top - 2.5 * case.cfg.l0) & (x[:, 0] > 3 * case.cfg.l0) & (
+        x[:, 0] < x[fluid, 0].max() - 3 * case.cfg.l0)
+    assert deep.sum() > 100 and not np.any(free[deep])
+
+
+@pytest.mark.parametrize("model", ["ip1", "ip2"])
+def test_improved_models_are_quieter_at_rest_than_bp(model):
+    """Short hydrostatic runs (0.6 s, dx = 0.04): the bottom-pressure fluctuation after 0.3 s is
+    smaller with IP1/IP2 than with BP (the study's claim, at rest)."""
+    out = {}
+    for m in ("bp", model):
+        case = jaxmps.make_case("hydrostatic", dx=0.04, model=m)
+        t, p = jaxmps.simulate(case, t_end=0.6, every=300).probes["bottom_pressure"]
+        out[m] = p[t > 0.3].std()
+    assert out[model] < 0.5 * out["bp"], out

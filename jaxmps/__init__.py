@@ -12,7 +12,7 @@ __version__ = "0.1.0"
 from . import io  # noqa: E402
 from .cases import CASES, Case, case_keys, make_case  # noqa: E402
 from .config import StaticConfig, lattice_reference  # noqa: E402
-from .driver import SimulationError, rollout, simulate  # noqa: E402
+from .driver import SimulationError, resume, rollout, simulate  # noqa: E402
 from .params import Params, make_params  # noqa: E402
 from .pressure_models import MODELS, PressureModel  # noqa: E402
 from .state import Kind, ParticleState, Status, Surface  # noqa: E402
@@ -21,5 +21,5 @@ from .validation import ConfigError  # noqa: E402
 __all__ = [
     "CASES", "Case", "ConfigError", "Kind", "MODELS", "Params", "ParticleState", "PressureModel",
     "SimulationError", "StaticConfig", "Status", "Surface", "case_keys", "io", "lattice_reference",
-    "make_case", "make_params", "rollout", "simulate",
+    "make_case", "make_params", "resume", "rollout", "simulate",
 ]

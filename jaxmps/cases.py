@@ -45,6 +45,7 @@ class Case:
     probes: tuple
     settings: dict[str, Any]
     t_end: float
+    overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def model(self) -> PressureModel:
@@ -298,7 +299,7 @@ def make_case(name: str, dtype=None, **overrides) -> Case:
                 "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
                 **geo.info}
     return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
-                settings=settings, t_end=spec.t_end)
+                settings=settings, t_end=spec.t_end, overrides=dict(overrides))
 
 
 def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,

@@ -37,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--float32", action="store_true", help="single precision (default float64)")
     r.add_argument("--plot", metavar="DIR", help="also write the standard figures into DIR")
+    r.add_argument("--resume", metavar="FILE.h5",
+                   help="continue a killed or crashed run from the last checkpoint in FILE.h5 "
+                        "(its settings are used; the other options are ignored)")
 
     pl = sub.add_parser("plot", help="figures of a run file")
     pl.add_argument("file")
@@ -77,6 +80,9 @@ def _cmd_run(args) -> int:
     from .driver import SimulationError
     from .validation import ConfigError, Key
 
+    if args.resume:
+        return _resume(args)
+
     overrides = {}
     for item in args.set:
         if "=" not in item:
@@ -111,21 +117,51 @@ def _cmd_run(args) -> int:
     except SimulationError as e:
         sys.stderr.write(f"jaxmps: error: {e}\n")
         run, code = e.run, FAIL_EXIT
-    s = run.summary
-    print(f"case {case.name}  model {case.cfg.model}  particles {sum(counts.values())}  "
-          f"steps {s['steps']}  simulated {s['simulated_time']:.3f} s  wall {s['wall_time_s']:.1f} s "
-          f"(first chunk incl. compile {s['first_chunk_s']:.1f} s, {s['ms_per_step']:.1f} ms/step)")
-    print(f"CG iterations mean {s['cg_iterations_mean']:.1f} max {s['cg_iterations_max']}  "
-          f"Courant max {s['courant_max']:.3f}  neighbour capacity {s['max_neighbors']}")
-    for name, (lo, hi) in s["probe_extremes"].items():
-        print(f"  {name:20s} min {lo:12.5g}  max {hi:12.5g}")
-    print(f"run file {out} (+ {os.path.splitext(out)[0]}.xdmf for ParaView)")
+    _summarise(run, out)
     if args.plot and code == 0:
         from .plots import plot_run
 
         for p in plot_run(run, args.plot):
             print(f"figure {p}")
     return code
+
+
+def _summarise(run, out) -> None:
+    s = run.summary
+    counts = s["particles"]
+    print(f"case {run.case}  model {run.model}  particles {sum(counts.values())}  "
+          f"steps {s['steps']}  simulated {s['simulated_time']:.3f} s  wall {s['wall_time_s']:.1f} s "
+          f"(first chunk incl. compile {s['first_chunk_s']:.1f} s, {s['ms_per_step']:.1f} ms/step)")
+    print(f"CG iterations mean {s['cg_iterations_mean']:.1f} max {s['cg_iterations_max']}  "
+          f"Courant max {s['courant_max']:.3f}  neighbour capacity {s['max_neighbors']}  "
+          f"removed particles {s['removed_particles']}")
+    for name, (lo, hi) in s["probe_extremes"].items():
+        print(f"  {name:20s} min {lo:12.5g}  max {hi:12.5g}")
+    print(f"run file {out} (+ {os.path.splitext(out)[0]}.xdmf for ParaView)")
+
+
+def _resume(args) -> int:
+    import json
+
+    from .driver import SimulationError, resume
+    from .io import RunFileError, read_checkpoint
+
+    try:
+        ck = read_checkpoint(args.resume)
+        case = json.loads(ck["attrs"]["resume"]).get("case")
+        if case != args.case:
+            return _fail(f"--resume {args.resume!r} holds a {case!r} run, not {args.case!r}",
+                         USAGE_EXIT)
+        sys.stderr.write(f"jaxmps: resuming {args.resume} from step {ck['step']}\n")
+        run = resume(args.resume, progress=not args.quiet)
+    except RunFileError as e:
+        return _fail(str(e), USAGE_EXIT)
+    except SimulationError as e:
+        sys.stderr.write(f"jaxmps: error: {e}\n")
+        _summarise(e.run, args.resume)
+        return FAIL_EXIT
+    _summarise(run, args.resume)
+    return 0
 
 
 def _cmd_plot(args) -> int:

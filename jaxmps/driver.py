@@ -9,6 +9,7 @@ writes frames and probe samples to the run file, and updates the progress bar. A
 """
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time as _time
@@ -74,7 +75,7 @@ def _probe_info(case: Case) -> dict[str, dict[str, str]]:
 
 def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | None = None,
              every: int | None = None, progress: bool = False, keep_frames: bool = True,
-             max_growth: int = 6) -> Run:
+             max_growth: int = 6, checkpoint_every: int = 10) -> Run:
     """Run ``case`` to ``t_end`` (s) on the host driver.
 
     Args:
@@ -87,6 +88,8 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
       progress: show a progress bar on stderr.
       keep_frames: also keep frames in memory in the returned Run.
       max_growth: how many times a capacity may grow before the run fails.
+      checkpoint_every: write a checkpoint of the full state every this many frames (and at
+        the end), from which :func:`resume` continues a killed run.
 
     Returns:
       Run with probes, diagnostics, frames and summary; ``run.state`` is the final state.
@@ -99,17 +102,48 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
     dt = float(params.dt)
     n_steps = max(1, int(round(t_end / dt)))
     every = every or max(1, n_steps // 50)
-    length = _chunk_length(every)
-    cfg = case.cfg
-    state = case.state
-    info = _probe_info(case)
     writer = None
     if out is not None:
-        writer = RunWriter(out, case=case.name, model=cfg.model, settings=case.settings,
-                           kind=np.asarray(state.kind), probe_info=info, dx=cfg.l0, dt=dt,
-                           t_end=n_steps * dt, version=__version__)
+        writer = _writer(out, case, params, n_steps, every, checkpoint_every)
+    return _drive(case, case.cfg, case.state, params, n_steps, every, writer, progress,
+                  keep_frames, max_growth, checkpoint_every)
+
+
+def _writer(path, case, params, n_steps, every, checkpoint_every):
+    dt = float(params.dt)
+    shapes = {p.name: tuple(np.shape(p(case.state, case.cfg))) for p in case.probes}
+    resume_info = {"case": case.name, "overrides": case.overrides,
+                   "dtype": str(case.state.position.dtype), "params": params.to_dict(),
+                   "n_steps": n_steps, "every": every, "checkpoint_every": checkpoint_every}
+    return RunWriter(path, case=case.name, model=case.cfg.model, settings=case.settings,
+                     kind=np.asarray(case.state.kind), probe_info=_probe_info(case),
+                     probe_shapes=shapes, diagnostics={k: DIAG_DTYPES[k] for k in DIAGNOSTICS},
+                     dx=case.cfg.l0, dt=dt, t_end=n_steps * dt, version=__version__,
+                     resume_info=resume_info, state=case.state)
+
+
+DIAG_DTYPES = {"cg_iterations": "i4", "cg_residual": "f8", "courant": "f8",
+               "max_neighbors": "i4", "n_active": "i4"}
+
+
+def _drive(case, cfg, state, params, n_steps, every, writer, progress, keep_frames, max_growth,
+           checkpoint_every, prior=None):
+    """The chunk loop shared by :func:`simulate` and :func:`resume`."""
+    dt = float(params.dt)
+    length = _chunk_length(every)
+    info = _probe_info(case)
     frames = {k: [] for k in ("time", "position", "velocity", "pressure", "active", "surface")}
     samples: dict[str, list] = {}
+    if prior is not None:  # what a resumed run had written before its checkpoint
+        for k, (t, v) in prior["probes"].items():
+            samples.setdefault(k, []).append(v)
+        if prior["probes"]:
+            samples["time"] = [next(iter(prior["probes"].values()))[0]]
+        for k, v in prior["diagnostics"].items():
+            samples.setdefault(k, []).append(v)
+        if keep_frames:
+            for k in frames:
+                frames[k].extend(list(prior["frames"][k]))
 
     def save_frame(s):
         arrs = dict(time=float(s.time), position=np.asarray(s.position),
@@ -123,8 +157,7 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
 
     def save_samples(outputs, n):
         probe = {p.name: np.asarray(outputs[p.name])[:n] for p in case.probes}
-        diag = {k: np.asarray(outputs[k])[:n] for k in
-                DIAGNOSTICS}
+        diag = {k: np.asarray(outputs[k])[:n] for k in DIAGNOSTICS}
         t = np.asarray(outputs["time"], np.float64)[:n]
         if writer:
             writer.add_samples(t, probe, diag)
@@ -134,16 +167,19 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
     bar = Progress(n_steps, dt, enabled=progress)
     wall0 = _time.perf_counter()
     compile_s, growths, error = 0.0, 0, None
-    save_frame(state)
+    done = int(state.step)
+    start_step = done
+    if prior is None:
+        save_frame(state)
+    frames_since_ckpt = 0
     try:
-        done = 0
         while done < n_steps:
             n_valid = min(length, n_steps - done)
             chunk = make_chunk(cfg, case.model, case.probes, length)
             t0 = _time.perf_counter()
             new, outputs = chunk(state, params, jnp.int32(n_valid))
             bits = int(new.status)
-            if done == 0 and growths == 0:
+            if done == start_step and growths == 0:
                 compile_s = _time.perf_counter() - t0  # first call: compile + one chunk
             if bits & GROWABLE:
                 growths += 1
@@ -162,24 +198,34 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
             done += taken
             if int(state.step) % every == 0 or done == n_steps:
                 save_frame(state)
+                frames_since_ckpt += 1
             if writer:
-                writer.flush()
+                if frames_since_ckpt >= checkpoint_every or done == n_steps:
+                    writer.checkpoint(state, cfg)
+                    frames_since_ckpt = 0
+                else:
+                    writer.flush()
             bar.update(done)
     finally:
         bar.close()
     wall = _time.perf_counter() - wall0
     cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in samples.items()}
+    steps_here = int(state.step) - start_step
+    iters = cat.get("cg_iterations", np.zeros(0))
     summary = {
-        "particles": case.kind_counts(), "steps": int(state.step), "simulated_time": float(state.time),
-        "wall_time_s": wall, "first_chunk_s": compile_s,
-        "ms_per_step": 1e3 * (wall - compile_s) / max(int(state.step) - length, 1)
-        if int(state.step) > length else 1e3 * wall / max(int(state.step), 1),
-        "cg_iterations_mean": float(np.mean(cat["cg_iterations"])) if cat.get("cg_iterations", np.zeros(0)).size else 0.0,
-        "cg_iterations_max": int(np.max(cat["cg_iterations"])) if cat.get("cg_iterations", np.zeros(0)).size else 0,
+        "particles": case.kind_counts(), "steps": int(state.step),
+        "simulated_time": float(state.time), "wall_time_s": wall, "first_chunk_s": compile_s,
+        "ms_per_step": 1e3 * (wall - compile_s) / max(steps_here - length, 1)
+        if steps_here > length else 1e3 * wall / max(steps_here, 1),
+        "cg_iterations_mean": float(np.mean(iters)) if iters.size else 0.0,
+        "cg_iterations_max": int(np.max(iters)) if iters.size else 0,
         "courant_max": float(np.max(cat["courant"])) if cat.get("courant", np.zeros(0)).size else 0.0,
         "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
         "capacity_growths": growths,
-        "removed_particles": int(np.sum(np.asarray(case.state.active))) - int(np.sum(np.asarray(state.active))), "status": 0 if error is None else error[0],
+        "removed_particles": int(np.sum(np.asarray(case.state.active)))
+        - int(np.sum(np.asarray(state.active))),
+        "status": 0 if error is None else error[0],
+        "resumed_from_step": None if prior is None else start_step,
         "probe_extremes": {p.name: [float(np.min(cat[p.name])), float(np.max(cat[p.name]))]
                            for p in case.probes if cat.get(p.name, np.zeros(0)).size},
     }
@@ -189,7 +235,8 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
               probe_info=info,
               diagnostics={k: cat.get(k, np.zeros(0)) for k in DIAGNOSTICS},
               frames={k: np.asarray(v) for k, v in frames.items()} if keep_frames else {},
-              kind=np.asarray(case.state.kind), summary=summary, path=out, state=state)
+              kind=np.asarray(case.state.kind), summary=summary,
+              path=writer.path if writer else None, state=state)
     if writer:
         writer.close(summary, complete=error is None)
     if error is not None:
@@ -199,10 +246,58 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
                + "; ".join(f"{c} -> {fix}" for c, fix in causes))
         if bits & GROWABLE and growths > max_growth:
             msg += f" (capacity grew {max_growth} times without fitting)"
-        if out:
-            msg += f"; output up to the last good frame is in {out}"
+        if writer:
+            msg += f"; output up to the last good frame is in {writer.path}"
         raise SimulationError(msg, step, t, bits, run)
     return run
+
+
+def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
+           max_growth: int = 6) -> Run:
+    """Continue a run that was killed or crashed, from the last checkpoint in its run file.
+
+    The file is rewritten with everything up to the checkpoint (frames and probe samples written
+    after it are dropped and computed again), then the run continues to its original end. On the
+    same machine the result equals the uninterrupted run's: the state, neighbour table and
+    capacities are restored exactly.
+
+    Raises:
+      RunFileError: the file is missing, not a run file, damaged, or has no checkpoint.
+    """
+    import os
+
+    from .cases import make_case
+    from .io import RunFileError, read_checkpoint
+    from .params import make_params
+    from .state import NeighborList, ParticleState
+
+    ck = read_checkpoint(path)
+    try:
+        info = json.loads(ck["attrs"]["resume"])
+        dtype = jnp.dtype(info["dtype"])
+        case = make_case(info["case"], dtype=dtype, **info["overrides"])
+        params = make_params(dtype=dtype, **info["params"])
+    except (KeyError, ValueError, TypeError) as e:
+        raise RunFileError(f"{path!r} does not describe a resumable run ({e})") from None
+    cfg = case.cfg.replace(max_neighbors=ck["max_neighbors"], cell_capacity=ck["cell_capacity"])
+    arr = ck["state"]
+    nbr = NeighborList(**{k[4:]: jnp.asarray(v) for k, v in arr.items() if k.startswith("nbr.")})
+    state = ParticleState(nbr=nbr, **{k: jnp.asarray(v) for k, v in arr.items()
+                                      if not k.startswith("nbr.")})
+    tmp = path + ".resume.tmp"
+    writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
+    fr = ck["frames"]
+    for i in range(len(fr["time"])):
+        writer.add_frame(fr["time"][i], fr["position"][i], fr["velocity"][i], fr["pressure"][i],
+                         fr["active"][i], fr["surface"][i])
+    if ck["probes"]:
+        t = next(iter(ck["probes"].values()))[0]
+        writer.add_samples(t, {k: v for k, (_, v) in ck["probes"].items()}, ck["diagnostics"])
+    writer.checkpoint(state, cfg)
+    os.replace(tmp, path)  # the old file is replaced only by a complete, checkpointed copy
+    writer.path = path
+    return _drive(case, cfg, state, params, info["n_steps"], info["every"], writer, progress,
+                  keep_frames, max_growth, info["checkpoint_every"], prior=ck)
 
 
 def rollout(case: Case, params, n_steps: int, *, chunk: int = 50, state=None,

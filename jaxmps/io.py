@@ -64,20 +64,45 @@ def _json_default(o):
     return str(o)
 
 
+def state_arrays(state) -> dict[str, np.ndarray]:
+    """Flatten a ParticleState into named numpy arrays (``nbr.`` prefix for the table)."""
+    import dataclasses as dc
+
+    out = {}
+    for f in dc.fields(state):
+        v = getattr(state, f.name)
+        if f.name == "nbr":
+            for g in dc.fields(v):
+                out[f"nbr.{g.name}"] = np.asarray(getattr(v, g.name))
+        else:
+            out[f.name] = np.asarray(v)
+    return out
+
+
 class RunWriter:
-    """Incremental writer of one run file (context manager)."""
+    """Incremental, crash-safe writer of one run file (context manager).
+
+    Every dataset is created up front and the file is then switched to HDF5's single-writer /
+    multiple-reader (SWMR) mode, whose ordered metadata writes keep the file readable at every
+    moment: a kill leaves everything written before the last :meth:`flush`. Checkpoints of the
+    full state go to two alternating slots; ``/checkpoint/meta`` names the valid slot and is
+    written only after that slot is flushed, so a kill during a checkpoint keeps the previous one.
+    Summary and completion flag are datasets (``/run/summary``, ``/run/complete``) because SWMR
+    forbids new attributes.
+    """
 
     def __init__(self, path: str, *, case: str, model: str, settings: dict, kind: np.ndarray,
-                 probe_info: dict[str, dict[str, str]], dx: float, dt: float, t_end: float,
-                 version: str):
+                 probe_info: dict[str, dict[str, str]], probe_shapes: dict[str, tuple],
+                 diagnostics: dict[str, Any], dx: float, dt: float, t_end: float, version: str,
+                 resume_info: dict | None = None, state=None):
         self.path = path
-        self.f = h5py.File(path, "w")
+        self.f = h5py.File(path, "w", libver="latest")
         a = self.f.attrs
         a["format"], a["format_version"], a["jaxmps_version"] = FORMAT, FORMAT_VERSION, version
         a["case"], a["model"] = case, model
         a["dx"], a["dt"], a["t_end"] = dx, dt, t_end
         a["config"] = json.dumps(settings, default=_json_default, sort_keys=True)
-        a["complete"] = False
+        a["resume"] = json.dumps(resume_info or {}, default=_json_default, sort_keys=True)
         k = self.f.create_dataset("particles/kind", data=np.asarray(kind, np.int8))
         k.attrs["names"] = json.dumps({str(i): n for i, n in KIND_NAMES.items()})
         n = len(kind)
@@ -92,10 +117,31 @@ class RunWriter:
         fr["velocity"].attrs["units"] = "m/s"
         fr["pressure"].attrs["units"] = "Pa"
         fr["surface"].attrs["names"] = json.dumps({"0": "inner", "1": "surface", "2": "ignored"})
-        self.probe_info = probe_info
-        self.f.create_group("probes")
-        self.f.create_group("diagnostics")
-        self.f.flush()
+        for name, shape in probe_shapes.items():
+            g = self.f.create_group(f"probes/{name}")
+            g.create_dataset("time", (0,), "f8", maxshape=(None,), chunks=(1024,))
+            g.create_dataset("value", (0,) + tuple(shape), "f8", maxshape=(None,) + tuple(shape),
+                             chunks=(1024,) + tuple(shape))
+            for key, text in probe_info.get(name, {}).items():
+                g.attrs[key] = text
+        for name, dtype in diagnostics.items():
+            self.f.create_dataset(f"diagnostics/{name}", (0,), dtype, maxshape=(None,),
+                                  chunks=(1024,))
+        self.f.create_dataset("run/summary", (), h5py.string_dtype())
+        self.f["run/summary"][()] = "{}"
+        self.f.create_dataset("run/complete", (), "i1", data=0)
+        if state is not None:
+            for slot in (0, 1):
+                for name, v in state_arrays(state).items():
+                    grow = {"maxshape": (v.shape[0], None), "chunks": (v.shape[0], 8)} \
+                        if name == "nbr.idx" else {}  # the table's width K may grow
+                    self.f.create_dataset(f"checkpoint/slot{slot}/{name}", v.shape, v.dtype,
+                                          **grow)
+            # meta: valid slot (-1 none), step, frames, samples, max_neighbors, cell_capacity
+            self.f.create_dataset("checkpoint/meta", data=np.full(6, -1, np.int64))
+        self.f.swmr_mode = True
+        self.slot = 0
+        self.flush()
 
     @staticmethod
     def _append(ds, values):
@@ -106,30 +152,34 @@ class RunWriter:
 
     def add_frame(self, time, position, velocity, pressure, active, surface) -> None:
         fr = self.f["frames"]
-        self._append(fr["time"], [time])
         for name, v in [("position", position), ("velocity", velocity), ("pressure", pressure),
                         ("active", active), ("surface", surface)]:
             self._append(fr[name], np.asarray(v)[None])
+        self._append(fr["time"], [time])  # last: a frame counts once its time is written
 
     def add_samples(self, time: np.ndarray, probes: dict[str, np.ndarray],
                     diagnostics: dict[str, np.ndarray]) -> None:
         for name, v in probes.items():
-            v = np.asarray(v, np.float64)
-            if name not in self.f["probes"]:
-                g = self.f["probes"].create_group(name)
-                g.create_dataset("time", (0,), "f8", maxshape=(None,), chunks=(1024,))
-                g.create_dataset("value", (0,) + v.shape[1:], "f8",
-                                 maxshape=(None,) + v.shape[1:], chunks=(1024,) + v.shape[1:])
-                for k, text in self.probe_info.get(name, {}).items():
-                    g.attrs[k] = text
+            self._append(self.f["probes"][name]["value"], np.asarray(v, np.float64))
             self._append(self.f["probes"][name]["time"], time)
-            self._append(self.f["probes"][name]["value"], v)
         for name, v in diagnostics.items():
-            v = np.asarray(v)
-            if name not in self.f["diagnostics"]:
-                self.f["diagnostics"].create_dataset(name, (0,), v.dtype, maxshape=(None,),
-                                                     chunks=(1024,))
-            self._append(self.f["diagnostics"][name], v)
+            self._append(self.f["diagnostics"][name], np.asarray(v))
+
+    def checkpoint(self, state, cfg) -> None:
+        """Write the full state to the spare slot, flush, then mark it valid."""
+        self.flush()
+        g = self.f[f"checkpoint/slot{self.slot}"]
+        for name, v in state_arrays(state).items():
+            if g[name].shape != v.shape:
+                g[name].resize(v.shape)
+            g[name][...] = v
+        self.f.flush()
+        n_frames = self.f["frames/time"].shape[0]
+        n_samples = self.f["diagnostics/cg_iterations"].shape[0]
+        self.f["checkpoint/meta"][...] = [self.slot, int(state.step), n_frames, n_samples,
+                                          cfg.max_neighbors, cfg.cell_capacity]
+        self.f.flush()
+        self.slot = 1 - self.slot
 
     def flush(self) -> None:
         self.f.flush()
@@ -137,8 +187,8 @@ class RunWriter:
 
     def close(self, summary: dict | None = None, complete: bool = True) -> None:
         if summary is not None:
-            self.f.attrs["summary"] = json.dumps(summary, default=_json_default)
-        self.f.attrs["complete"] = complete
+            self.f["run/summary"][()] = json.dumps(summary, default=_json_default)
+        self.f["run/complete"][()] = int(complete)
         self.flush()
         self.f.close()
 
@@ -150,10 +200,57 @@ class RunWriter:
             self.close(complete=False)
 
 
+def _open_read(path: str) -> h5py.File:
+    """Open a run file for reading, also one whose writer was killed (SWMR read)."""
+    if not os.path.exists(path):
+        raise RunFileError(f"run file {path!r} does not exist")
+    try:
+        return h5py.File(path, "r", libver="latest", swmr=True)
+    except OSError:
+        try:
+            return h5py.File(path, "r")
+        except OSError as e:
+            raise RunFileError(f"{path!r} is not a readable HDF5 file ({e})") from None
+
+
+def read_checkpoint(path: str) -> dict[str, Any]:
+    """The last valid checkpoint of a run file and everything needed to resume from it.
+
+    Returns:
+      dict with ``state`` (name -> array, see :func:`state_arrays`), ``meta`` (step, counts,
+      capacities), ``attrs`` (the file attributes), and the frames/probes/diagnostics written up
+      to the checkpoint.
+
+    Raises:
+      RunFileError: not a jaxmps run file, damaged, or holding no checkpoint.
+    """
+    with _open_read(path) as f:
+        if f.attrs.get("format") != FORMAT:
+            raise RunFileError(f"{path!r} is not a jaxmps run file (attribute format="
+                               f"{f.attrs.get('format')!r}, expected {FORMAT!r})")
+        try:
+            meta = np.asarray(f["checkpoint/meta"])
+            if meta[0] < 0:
+                raise RunFileError(f"{path!r} holds no checkpoint yet (it was stopped before "
+                                   f"the first one): start the run again")
+            slot, step, n_frames, n_samples, k_cap, m_cap = (int(v) for v in meta)
+            g = f[f"checkpoint/slot{slot}"]
+            state = {name: np.asarray(g[name]) for name in g}
+            frames = {k: np.asarray(v[:n_frames]) for k, v in f["frames"].items()}
+            probes = {k: (np.asarray(g2["time"][:n_samples]), np.asarray(g2["value"][:n_samples]))
+                      for k, g2 in f["probes"].items()}
+            diagnostics = {k: np.asarray(v[:n_samples]) for k, v in f["diagnostics"].items()}
+            attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+        except (KeyError, ValueError, OSError) as e:
+            raise RunFileError(f"{path!r} is damaged or has no checkpoint ({e})") from None
+    return {"state": state, "step": step, "max_neighbors": k_cap, "cell_capacity": m_cap,
+            "attrs": attrs, "frames": frames, "probes": probes, "diagnostics": diagnostics}
+
+
 def write_xdmf(h5_path: str, f: h5py.File | None = None) -> str:
     """Write ``RUN.xdmf`` next to ``RUN.h5``: a temporal collection of polyvertex grids."""
     own = f is None
-    f = f or h5py.File(h5_path, "r")
+    f = f or _open_read(h5_path)
     try:
         times = np.asarray(f["frames/time"])
         n = f["particles/kind"].shape[0]
@@ -208,12 +305,7 @@ def load(path: str) -> Run:
     Raises:
       RunFileError: the file is missing, not HDF5, truncated, or not a jaxmps run file.
     """
-    if not os.path.exists(path):
-        raise RunFileError(f"run file {path!r} does not exist")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise RunFileError(f"{path!r} is not a readable HDF5 file ({e})") from None
+    f = _open_read(path)
     with f:
         if f.attrs.get("format") != FORMAT:
             raise RunFileError(f"{path!r} is not a jaxmps run file (attribute format="
@@ -226,8 +318,9 @@ def load(path: str) -> Run:
                 info[name] = {k: str(v) for k, v in g.attrs.items()}
             diagnostics = {k: np.asarray(v) for k, v in f["diagnostics"].items()}
             frames = {k: np.asarray(v) for k, v in f["frames"].items()}
-            summary = json.loads(f.attrs["summary"]) if "summary" in f.attrs else {}
-            summary["complete"] = bool(f.attrs.get("complete", False))
+            text = f["run/summary"][()]
+            summary = json.loads(text.decode() if isinstance(text, bytes) else text)
+            summary["complete"] = bool(f["run/complete"][()])
             return Run(case=str(f.attrs["case"]), model=str(f.attrs["model"]), settings=settings,
                        probes=probes, probe_info=info, diagnostics=diagnostics, frames=frames,
                        kind=np.asarray(f["particles/kind"]), summary=summary, path=path)

@@ -41,7 +41,7 @@ def test_run_file_layout(run_file):
             assert f[f"probes/{name}"].attrs["units"] in ("Pa", "m")
         for name in ("cg_iterations", "cg_residual", "courant", "max_neighbors"):
             assert f[f"diagnostics/{name}"].shape == (30,)
-        assert bool(a["complete"])
+        assert int(f["run/complete"][()]) == 1 and json.loads(f["run/summary"][()])["steps"] == 30
 
 
 def test_load_roundtrip(run_file):

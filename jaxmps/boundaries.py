@@ -22,9 +22,23 @@ def layer_counts(r_max_over_l0: float, n_wall: int = 2) -> tuple[int, int]:
     return n_wall, total - n_wall
 
 
+#: Largest number of lattice nodes along one axis (guards against a mistyped dx creating
+#: billions of particles before anything else can complain).
+MAX_NODES_PER_AXIS = 20_000
+
+
 def nodes(length: float, l0: float) -> int:
-    """Number of lattice spacings in ``length`` (m)."""
-    return int(round(length / l0))
+    """Number of lattice spacings in ``length`` (m).
+
+    Raises:
+      ConfigError: more than ``MAX_NODES_PER_AXIS`` spacings (dx far too small for the geometry).
+    """
+    n = length / l0
+    if n > MAX_NODES_PER_AXIS:
+        from .validation import ConfigError
+        raise ConfigError(f"dx={l0:g} m is too small for a {length:g} m geometry "
+                          f"({n:.3g} spacings along one axis, at most {MAX_NODES_PER_AXIS})")
+    return int(round(n))
 
 
 def fluid_block(x0: float, z0: float, width: float, height: float, l0: float) -> np.ndarray:

@@ -7,6 +7,7 @@ every :class:`~jaxmps.params.Params` leaf) before anything is compiled.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any, Callable
 
@@ -22,6 +23,10 @@ from .pressure_models import MODELS, PressureModel, get_model
 from .probes import ColumnHeight, ParticlePressure, SurgeFront
 from .state import Kind, NeighborList, ParticleState, Surface
 from .validation import ConfigError, Key, check
+
+
+#: Largest particle count make_case builds (a mistyped dx should fail fast, not exhaust memory).
+MAX_PARTICLES = 20_000_000
 
 
 @dataclasses.dataclass
@@ -261,6 +266,9 @@ def make_case(name: str, dtype=None, **overrides) -> Case:
     l0 = s["dx"]
 
     geo = spec.build(s)
+    if len(geo.position) > MAX_PARTICLES:
+        raise ConfigError(f"dx={l0:g} m gives {len(geo.position):,} particles, more than "
+                          f"{MAX_PARTICLES:,}: use a larger dx")
     # time step: the case's default, scaled with dx below dx_ref so that the Courant estimate
     # u dt / l0 stays the same; a user value is checked against the same estimate.
     dt = s["dt"] if s["dt"] is not None else spec.dt * min(1.0, l0 / spec.dx_ref)
@@ -320,15 +328,14 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     x = jnp.asarray(position, dtype)
     active = jnp.ones(n, bool)
     while True:
-        nbr, status = neighbors.build(x, active, cfg, jnp.int32(0))
+        nbr, status = _build_jit(x, active, cfg)
         bits = int(status)
         if bits & ~int(GROWABLE):
             raise ConfigError("initial layout: " + "; ".join(c for c, _ in describe_status(bits)))
         if not bits:
             break
         cfg = grown(cfg, bits)
-    pairs = ops.make_pairs(x, nbr, active)
-    pnd = ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0, active))
+    pnd = _pnd_jit(x, nbr, active, cfg)
     zero = jnp.zeros((), dtype)
     return cfg, ParticleState(
         position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
@@ -336,6 +343,17 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
         kind=jnp.asarray(kind, jnp.int8), active=active, time=zero, step=jnp.int32(0),
         status=jnp.int32(0), nbr=nbr, cg_iterations=jnp.int32(0), cg_residual=zero,
         courant=zero)
+
+
+@functools.partial(jax.jit, static_argnames="cfg")
+def _build_jit(x, active, cfg):
+    return neighbors.build(x, active, cfg, jnp.int32(0))
+
+
+@functools.partial(jax.jit, static_argnames="cfg")
+def _pnd_jit(x, nbr, active, cfg):
+    pairs = ops.make_pairs(x, nbr, active)
+    return ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0, active))
 
 
 def grown(cfg: StaticConfig, bits: int) -> StaticConfig:
@@ -354,7 +372,7 @@ def regrow(cfg: StaticConfig, state: ParticleState, bits: int) -> tuple[StaticCo
     """Grow the capacities named by overflow ``bits`` and rebuild the table at the state's
     positions. Used by the host driver before it redoes a chunk."""
     cfg = grown(cfg, bits)
-    nbr, _ = neighbors.build(state.position, state.active, cfg, jnp.int32(0))
+    nbr, _ = _build_jit(state.position, state.active, cfg)
     return cfg, state.replace(nbr=nbr)
 
 

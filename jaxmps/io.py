@@ -205,12 +205,17 @@ def _open_read(path: str) -> h5py.File:
     if not os.path.exists(path):
         raise RunFileError(f"run file {path!r} does not exist")
     try:
-        return h5py.File(path, "r", libver="latest", swmr=True)
-    except OSError:
-        try:
-            return h5py.File(path, "r")
-        except OSError as e:
+        return h5py.File(path, "r")
+    except OSError as e:
+        # A writer killed in SWMR mode leaves its consistency flag set; such a file is read in
+        # SWMR mode. Anything else is not a readable file (and SWMR reads of a damaged file
+        # retry for minutes, so they are not attempted).
+        if "already open for write" not in str(e):
             raise RunFileError(f"{path!r} is not a readable HDF5 file ({e})") from None
+    try:
+        return h5py.File(path, "r", libver="latest", swmr=True)
+    except OSError as e:
+        raise RunFileError(f"{path!r} is not a readable HDF5 file ({e})") from None
 
 
 def read_checkpoint(path: str) -> dict[str, Any]:

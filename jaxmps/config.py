@@ -68,7 +68,7 @@ class StaticConfig:
     re_pnd: float = 2.1
     re_grad: float = 2.1
     re_lap: float = 3.1
-    skin: float = 0.3
+    skin: float = 0.45
     max_neighbors: int = 48
     cell_capacity: int = 24
     clamp_negative: bool = True

@@ -36,6 +36,13 @@ def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig) -> jax.Array:
     return ops.neighbour_count(w)
 
 
+def _max_over_connected_fluid(state, cfg, band, values, min_neighbors):
+    """max of ``values`` over fluid particles in ``band`` with enough fluid neighbours (0 if none)."""
+    ok = (state.active & (state.kind == Kind.FLUID) & band
+          & (fluid_neighbour_count(state, cfg) >= min_neighbors))
+    return jnp.max(jnp.where(ok, values, 0.0))
+
+
 @dataclasses.dataclass(frozen=True)
 class SurgeFront:
     """Surge front: largest x - x_wall of a fluid particle within ``band`` (m) of the floor that has
@@ -52,9 +59,8 @@ class SurgeFront:
 
     def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
         x, z = state.position[:, 0], state.position[:, 1]
-        ok = (state.active & (state.kind == Kind.FLUID) & (z < self.z_floor + self.band)
-              & (fluid_neighbour_count(state, cfg) >= self.min_neighbors))
-        return jnp.max(jnp.where(ok, x - self.x_wall, 0.0))
+        return _max_over_connected_fluid(state, cfg, z < self.z_floor + self.band,
+                                         x - self.x_wall, self.min_neighbors)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +78,5 @@ class ColumnHeight:
 
     def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
         x, z = state.position[:, 0], state.position[:, 1]
-        ok = (state.active & (state.kind == Kind.FLUID) & (jnp.abs(x - self.x_wall) < self.band)
-              & (fluid_neighbour_count(state, cfg) >= self.min_neighbors))
-        return jnp.max(jnp.where(ok, z - self.z_floor, 0.0))
+        return _max_over_connected_fluid(state, cfg, jnp.abs(x - self.x_wall) < self.band,
+                                         z - self.z_floor, self.min_neighbors)

@@ -100,3 +100,16 @@ def test_gradient_through_rollout_is_finite_and_matches_fd(small):
     fd = (loss(-9.81 + h) - loss(-9.81 - h)) / (2 * h)
     assert np.isfinite(float(g)) and float(g) != 0.0
     assert float(g) == pytest.approx(float(fd), rel=1e-4)
+
+
+def test_particles_leaving_the_domain_stop_the_run():
+    """With out_of_domain=stop, water thrown out of the domain (gravity reversed here) stops the
+    run with the cause; with the dam break's default (remove) it becomes counted ghosts."""
+    kw = dict(dx=0.04, gz=60.0, domain_margin=0.0)
+    with pytest.raises(jaxmps.SimulationError, match="left the simulation domain"):
+        jaxmps.simulate(jaxmps.make_case("dam_break", out_of_domain="stop", **kw), t_end=0.3,
+                        every=10)
+    run = jaxmps.simulate(jaxmps.make_case("dam_break", **kw), t_end=0.3, every=10)
+    assert run.summary["removed_particles"] > 0
+    assert run.diagnostics["n_active"][-1] == run.diagnostics["n_active"][0] - run.summary[
+        "removed_particles"]

@@ -296,6 +296,11 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     writer.checkpoint(state, cfg)
     os.replace(tmp, path)  # the old file is replaced only by a complete, checkpointed copy
     writer.path = path
+    stray = os.path.splitext(tmp)[0] + ".xdmf"  # the index written under the temporary name
+    if os.path.exists(stray):
+        os.remove(stray)
+    writer._xdmf_frames = -1
+    writer.flush()
     return _drive(case, cfg, state, params, info["n_steps"], info["every"], writer, progress,
                   keep_frames, max_growth, info["checkpoint_every"], prior=ck)
 

@@ -183,7 +183,10 @@ class RunWriter:
 
     def flush(self) -> None:
         self.f.flush()
-        write_xdmf(self.path, self.f)
+        n_frames = self.f["frames/time"].shape[0]
+        if n_frames != getattr(self, "_xdmf_frames", -1):  # the index changes only with frames
+            write_xdmf(self.path, self.f)
+            self._xdmf_frames = n_frames
 
     def close(self, summary: dict | None = None, complete: bool = True) -> None:
         if summary is not None:

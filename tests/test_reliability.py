@@ -67,6 +67,9 @@ def test_resume_equals_uninterrupted_run(killed_run, capsys):
     np.testing.assert_allclose(t, ref.probes["wall_pressure"][0], rtol=1e-12)
     np.testing.assert_allclose(v, ref.probes["wall_pressure"][1], rtol=1e-9, atol=1e-6)
     assert len(resumed.frames["time"]) == 101
+    folder = os.path.dirname(killed_run)
+    assert sorted(os.listdir(folder)) == ["killed.h5", "killed.xdmf"]  # no temporary left over
+    assert open(os.path.join(folder, "killed.xdmf")).read().count('GridType="Uniform"') == 101
 
 
 def test_resume_refuses_bad_files(tmp_path, capsys):

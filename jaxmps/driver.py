@@ -25,7 +25,9 @@ from .solver import make_chunk, scan_steps
 from .state import GROWABLE, describe_status
 
 
-DIAGNOSTICS = ("cg_iterations", "cg_residual", "courant", "max_neighbors", "n_active")
+#: per-step diagnostics recorded beside the probes, with their run-file dtypes
+DIAGNOSTICS = {"cg_iterations": "i4", "cg_residual": "f8", "courant": "f8",
+               "max_neighbors": "i4", "n_active": "i4"}
 
 
 class SimulationError(RuntimeError):
@@ -117,13 +119,9 @@ def _writer(path, case, params, n_steps, every, checkpoint_every):
                    "n_steps": n_steps, "every": every, "checkpoint_every": checkpoint_every}
     return RunWriter(path, case=case.name, model=case.cfg.model, settings=case.settings,
                      kind=np.asarray(case.state.kind), probe_info=_probe_info(case),
-                     probe_shapes=shapes, diagnostics={k: DIAG_DTYPES[k] for k in DIAGNOSTICS},
+                     probe_shapes=shapes, diagnostics=DIAGNOSTICS,
                      dx=case.cfg.l0, dt=dt, t_end=n_steps * dt, version=__version__,
                      resume_info=resume_info, state=case.state)
-
-
-DIAG_DTYPES = {"cg_iterations": "i4", "cg_residual": "f8", "courant": "f8",
-               "max_neighbors": "i4", "n_active": "i4"}
 
 
 def _drive(case, cfg, state, params, n_steps, every, writer, progress, keep_frames, max_growth,
@@ -264,8 +262,6 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     Raises:
       RunFileError: the file is missing, not a run file, damaged, or has no checkpoint.
     """
-    import os
-
     from .cases import make_case
     from .io import RunFileError, read_checkpoint
     from .params import make_params
@@ -294,13 +290,7 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
         t = next(iter(ck["probes"].values()))[0]
         writer.add_samples(t, {k: v for k, (_, v) in ck["probes"].items()}, ck["diagnostics"])
     writer.checkpoint(state, cfg)
-    os.replace(tmp, path)  # the old file is replaced only by a complete, checkpointed copy
-    writer.path = path
-    stray = os.path.splitext(tmp)[0] + ".xdmf"  # the index written under the temporary name
-    if os.path.exists(stray):
-        os.remove(stray)
-    writer._xdmf_frames = -1
-    writer.flush()
+    writer.rename(path)  # the old file is replaced only by a complete, checkpointed copy
     return _drive(case, cfg, state, params, info["n_steps"], info["every"], writer, progress,
                   keep_frames, max_growth, info["checkpoint_every"], prior=ck)
 

@@ -141,6 +141,7 @@ class RunWriter:
             self.f.create_dataset("checkpoint/meta", data=np.full(6, -1, np.int64))
         self.f.swmr_mode = True
         self.slot = 0
+        self._xdmf_frames = -1  # frames in the XDMF index last written
         self.flush()
 
     @staticmethod
@@ -184,9 +185,21 @@ class RunWriter:
     def flush(self) -> None:
         self.f.flush()
         n_frames = self.f["frames/time"].shape[0]
-        if n_frames != getattr(self, "_xdmf_frames", -1):  # the index changes only with frames
+        if n_frames != self._xdmf_frames:  # the index changes only with frames
             write_xdmf(self.path, self.f)
             self._xdmf_frames = n_frames
+
+    def rename(self, path: str) -> None:
+        """Move the open file to ``path`` (atomically replacing a file there) and rewrite the
+        XDMF index beside it, removing the one written under the old name."""
+        old_index = os.path.splitext(self.path)[0] + ".xdmf"
+        self.f.flush()
+        os.replace(self.path, path)
+        if os.path.exists(old_index):
+            os.remove(old_index)
+        self.path = path
+        self._xdmf_frames = -1
+        self.flush()
 
     def close(self, summary: dict | None = None, complete: bool = True) -> None:
         if summary is not None:

@@ -72,3 +72,83 @@ def open_tank(width: float, height: float, l0: float, n_wall: int,
     depth = np.maximum.reduce([-ix, ix - nx, -iz])  # layers behind the inner faces
     kinds = np.where(depth < n_wall, Kind.WALL, Kind.DUMMY).astype(np.int8)
     return p, kinds
+
+
+def solid_layers(solid: np.ndarray, n_layers: int) -> np.ndarray:
+    """Layer index of every solid lattice node: 0 for nodes next to a non-solid node (8-neighbour
+    sense), 1 behind them, ...; -1 for non-solid nodes and for solid nodes deeper than
+    ``n_layers - 1``. Nodes beyond the array edge count as solid (the region continues there).
+
+    Args:
+      solid: (nx, nz) bool, lattice nodes inside walls.
+      n_layers: wall + dummy layers to keep.
+    """
+    depth = np.full(solid.shape, -1, int)
+    front = ~solid  # nodes already assigned: start from the open (non-solid) region
+    for k in range(n_layers):
+        grown = np.pad(front, 1, constant_values=False)
+        near = np.zeros_like(front)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                near |= grown[1 + di:grown.shape[0] - 1 + di, 1 + dj:grown.shape[1] - 1 + dj]
+        layer = near & solid & (depth < 0)
+        depth[layer] = k
+        front = front | layer
+    return depth
+
+
+def solid_region(x_range: tuple[float, float], z_range: tuple[float, float], l0: float,
+                 is_solid, n_wall: int, n_dummy: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall + dummy particles of an arbitrary solid region on the lattice (floors, slopes, steps).
+
+    Every lattice node (i l0, j l0) inside the bounding box with ``is_solid(x, z)`` true is solid;
+    its layer is its 8-neighbour distance from the open side (:func:`solid_layers`). Layers
+    0 .. n_wall-1 are WALL, the next n_dummy are DUMMY, deeper nodes are dropped. Because the
+    solid is a filled block of lattice nodes, a slope becomes a staircase with no gap wider than
+    one spacing anywhere: a fluid particle meets a wall particle within l0 wherever it touches the
+    bed. The bed line is the first wall layer; the fluid's physical bed is half a spacing above it
+    (as for the flat tanks above).
+
+    Args:
+      x_range, z_range: (lo, hi) of the lattice box, m (snapped to nodes).
+      is_solid: vectorised ``(x, z) -> bool`` on node coordinates, m.
+
+    Returns:
+      (positions (n, 2) m, kinds (n,) int8).
+    """
+    i = np.arange(int(round(x_range[0] / l0)), int(round(x_range[1] / l0)) + 1)
+    j = np.arange(int(round(z_range[0] / l0)), int(round(z_range[1] / l0)) + 1)
+    X, Z = np.meshgrid(i * l0, j * l0, indexing="ij")
+    solid = np.asarray(is_solid(X, Z), bool)
+    depth = solid_layers(solid, n_wall + n_dummy)
+    keep = depth >= 0
+    pos = np.stack([X[keep], Z[keep]], axis=1)
+    kinds = np.where(depth[keep] < n_wall, Kind.WALL, Kind.DUMMY).astype(np.int8)
+    return pos, kinds
+
+
+def reef_bed(toe: float, slope: float, rise: float, end: float | None = None):
+    """Bed line z_b(x) of a reef: flat at 0 up to ``toe`` (m), rising with ``slope`` (dz/dx, e.g.
+    0.2 for 1:5) by ``rise`` (m), then flat (to ``end``, after which the bed stays there).
+    Returns a vectorised function of x (m)."""
+    def z_b(x):
+        return np.clip((np.asarray(x) - toe) * slope, 0.0, rise)
+    return z_b
+
+
+def piston(height: float, l0: float, n_wall: int, n_dummy: int,
+           z_lo: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A vertical piston plate with its wetted face on x = 0: wall layers at x = 0, -l0, ...,
+    then dummy layers, on nodes z = z_lo .. height (default z_lo = l0, one spacing above the
+    floor's first wall row, so that the plate slides over the floor without overlapping it).
+
+    Returns:
+      (positions (n, 2) m, kinds (n,) int8).
+    """
+    z_lo = l0 if z_lo is None else z_lo
+    zs = np.arange(int(round(z_lo / l0)), nodes(height, l0) + 1) * l0
+    pos, kinds = [], []
+    for k in range(n_wall + n_dummy):
+        pos.append(np.stack([np.full_like(zs, -k * l0), zs], 1))
+        kinds.append(np.full(len(zs), Kind.WALL if k < n_wall else Kind.DUMMY, np.int8))
+    return np.concatenate(pos), np.concatenate(kinds)

@@ -122,6 +122,8 @@ class Geometry:
     domain_hi: tuple[float, float]
     speed_scale: float  # m/s, the fastest expected flow, for the a-priori Courant check
     info: dict[str, Any]
+    motions: tuple = ()  # prescribed wall motions (jaxmps.wavemaker), static
+    params: dict = dataclasses.field(default_factory=dict)  # Params leaves the geometry fixes
 
 
 def _layers(s) -> tuple[int, int]:
@@ -293,11 +295,12 @@ def make_case(name: str, dtype=None, **overrides) -> Case:
         collision=s["collision"],
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
-        out_of_domain=s["out_of_domain"])
+        out_of_domain=s["out_of_domain"], motions=geo.motions)
 
     values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
     values.update(model.defaults)
     values.update({k: s[k] for k in PARAM_KEYS if s[k] is not None})
+    values.update(geo.params)
     values["dt"] = dt
     params = make_params(dtype=dtype, **values)
 
@@ -375,5 +378,9 @@ def regrow(cfg: StaticConfig, state: ParticleState, bits: int) -> tuple[StaticCo
     nbr, _ = _build_jit(state.position, state.active, cfg)
     return cfg, state.replace(nbr=nbr)
 
+
+from . import flume as _flume  # noqa: E402  (registers the wave-maker cases)
+
+CASES.update(_flume.CASES)
 
 __all__ = ["Case", "CASES", "make_case", "case_keys", "initial_state", "regrow", "NeighborList"]

@@ -58,6 +58,8 @@ class StaticConfig:
       preconditioner: ``"jacobi"`` or ``"two_level"`` (:func:`jaxmps.ppe.two_level`).
       coarse_cell: aggregate size of the two-level preconditioner, in units of l0.
       coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold.
+      motions: prescribed wall motions (:class:`jaxmps.wavemaker.Motion` strategies, e.g. a
+        piston paddle); empty for fixed walls, which leaves the step exactly as before.
     """
 
     l0: float
@@ -81,6 +83,7 @@ class StaticConfig:
     coarse_cell: float = 4.0
     coarse_capacity: int = 256
     dim: int = 2
+    motions: tuple = ()
 
     @property
     def r_max(self) -> float:

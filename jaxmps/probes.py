@@ -80,3 +80,46 @@ class ColumnHeight:
         x, z = state.position[:, 0], state.position[:, 1]
         return _max_over_connected_fluid(state, cfg, jnp.abs(x - self.x_wall) < self.band,
                                          z - self.z_floor, self.min_neighbors)
+
+
+@dataclasses.dataclass(frozen=True)
+class PaddleDisplacement:
+    """x displacement of one particle of a moving body from its rest x, m (``paddle_x``)."""
+
+    name: str
+    index: int
+    x_rest: float
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        return state.position[self.index, 0] - self.x_rest
+
+
+@dataclasses.dataclass(frozen=True)
+class WaveGauge:
+    """Free-surface elevation eta at ``x`` (a wave gauge), m.
+
+    Rule: eta = (largest z of a fluid particle with |x_p - x| <= ``half_width`` that has at
+    least ``min_neighbors`` fluid neighbours within the PND radius) - ``still_level``.
+    ``still_level`` is the z of the top particle row at rest, so eta = 0 there. The column is
+    two spacings wide (half_width = l0): a column one spacing wide is sometimes crossed by no
+    surface particle as the particles drift, and the reading would drop by a whole spacing; the
+    neighbour condition ignores isolated splash. With no qualifying particle the gauge reads
+    -still_level (a dry column).
+    """
+
+    name: str
+    x: float
+    still_level: float
+    half_width: float
+    min_neighbors: int = 3
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        px, z = state.position[:, 0], state.position[:, 1]
+        ok = (state.active & (state.kind == Kind.FLUID)
+              & (jnp.abs(px - self.x) <= self.half_width)
+              & (fluid_neighbour_count(state, cfg) >= self.min_neighbors))
+        return jnp.max(jnp.where(ok, z, 0.0)) - self.still_level

@@ -2,8 +2,15 @@
 
 Order as in the Koshizuka-lab sample code and MPS-Basic ``MPS::stepForward`` (``method.md`` §2.1):
 
-    neighbours -> explicit forces -> predict -> collisions -> number density -> surface ->
-    source -> solve -> clamp -> pressure gradient -> correct -> diagnostics
+    neighbours -> walls (velocity at t^k) -> explicit forces -> predict -> walls move ->
+    collisions -> number density -> surface -> source -> solve -> clamp -> pressure gradient ->
+    correct -> diagnostics
+
+Prescribed wall motions (``cfg.motions``, :mod:`jaxmps.wavemaker`): before the explicit forces
+the moving particles carry the law's velocity U(t^k), so the viscous term sees the moving wall;
+after the prediction they are placed at X(t^{k+1}) with velocity U(t^{k+1}), so the PND at r*
+(BP, IP1), the divergence of u* (IP2) and the collisions see the wall where it will be when the
+pressure acts. With no motion these phases are absent and the step is unchanged.
 
 Each phase runs under ``jax.named_scope`` so that a profile reads like the algorithm. The step is a
 pure function ``(state, params) -> state`` of fixed shapes; :func:`make_chunk` scans it
@@ -60,6 +67,15 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         nbr, status = neighbors.update(state.nbr, x, state.active, cfg, status)
         pairs = ops.make_pairs(x, nbr, state.active)
 
+    moving, u_wall_new = None, None
+    if cfg.motions:
+        with jax.named_scope("walls_velocity"):
+            moving = jnp.zeros(state.capacity, bool)
+            for motion in cfg.motions:  # static tuple of bodies, not particles
+                body = motion.mask(state.capacity) & state.active
+                moving = moving | body
+                u = jnp.where(body[:, None], motion.velocity(state.time, prm).astype(u.dtype), u)
+
     with jax.named_scope("explicit_forces"):
         w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
         visc = ops.laplacian(pairs, w_lap, u, cfg.n0_lap, cfg.lam, cfg.dim)
@@ -68,6 +84,16 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
     with jax.named_scope("predict"):
         u_star = u + dt * acc
         x_star = x + dt * jnp.where(fluid[:, None], u_star, 0.0)
+
+    if cfg.motions:
+        with jax.named_scope("walls_move"):
+            t1 = state.time + dt
+            for motion in cfg.motions:
+                body = motion.mask(state.capacity) & state.active
+                step_d = motion.displacement(t1, prm) - motion.displacement(state.time, prm)
+                x_star = jnp.where(body[:, None], x + step_d.astype(x.dtype), x_star)
+                u_star = jnp.where(body[:, None], motion.velocity(t1, prm).astype(u.dtype), u_star)
+            u_wall_new = u_star
 
     with jax.named_scope("neighbours_star"):
         nbr, status = neighbors.update(nbr, x_star, state.active, cfg, status)
@@ -136,8 +162,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             active = state.active
             status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(outside))
 
+    u_keep = u if moving is None else jnp.where(moving[:, None], u_wall_new, u)
     return state.replace(
-        position=x_new, velocity=jnp.where(fluid[:, None], u_new, u), pressure=p, active=active,
+        position=x_new, velocity=jnp.where(fluid[:, None], u_new, u_keep), pressure=p, active=active,
         pnd=pnd_new, pnd_prev=state.pnd, surface=flag.astype(jnp.int8), time=state.time + dt,
         step=state.step + 1, status=status, nbr=nbr, cg_iterations=iters.astype(jnp.int32),
         cg_residual=res.astype(state.cg_residual.dtype), courant=courant.astype(state.courant.dtype))

@@ -1,0 +1,279 @@
+"""Wave flumes with a piston wave-maker: the ``solitary_wave`` case (``docs/cases.md``).
+
+Geometry on the square lattice of spacing l0 (conventions of :mod:`jaxmps.boundaries`):
+
+- fixed walls: the floor's first wall layer on z = 0 (or on the bed line z_b(x) of a reef), the
+  end wall's on x = L, built as one solid region (:func:`~jaxmps.boundaries.solid_region`), so
+  floor, slope and end wall share one gap-free layering;
+- the piston paddle: wall + dummy layers with the wetted face on x = 0 and nodes from z = l0 up,
+  sliding over the floor; its particle slots are one contiguous block moved by a
+  :class:`~jaxmps.wavemaker.PistonMotion` inside the compiled step;
+- water: every lattice node with 0 < x < L, above the bed and at most h high. h is rounded to a
+  whole number of spacings (the water column of n nodes is n l0 deep), and the paddle law uses
+  that depth.
+
+Probes: ``paddle_x`` (paddle displacement, m), ``gauge_WH`` (eta at x = 2.0 m from the paddle's rest
+position) and ``gauge_1 ..`` at the ``gauges`` positions (:class:`~jaxmps.probes.WaveGauge`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import boundaries
+from .cases import CaseSpec, Geometry, _layers
+from .probes import PaddleDisplacement, WaveGauge
+from .state import Kind
+from .validation import ConfigError, Key
+from .wavemaker import LAWS, PistonMotion, get_law, peak_speed, solitary_constants
+
+#: position of the study's wave gauge WH, m from the paddle's rest position
+GAUGE_WH = 2.0
+#: Breaking limit of a solitary wave, H / h (McCowan 0.78)
+BREAKING = 0.78
+G = 9.81
+
+
+def default_stroke(H: float, h: float, g: float = G) -> tuple[float, float]:
+    """(A m, t0 s) for the ``stroke`` / ``linear`` / ``cycloid`` laws aiming at height H (m).
+
+    A = Goring's stroke S = 2H/(kh): the displaced volume A h equals the wave's volume 2H h/(kh)
+    per unit width (mass balance, ``method.md`` §7.1). t0 matches the half-cosine's peak speed
+    pi A / (2 t0) to Goring's peak paddle speed c H / (h + H), the depth-averaged particle speed
+    under the crest, which is what sets the crest height; t0 = pi A (h + H) / (2 c H).
+    """
+    _, c, S, _ = solitary_constants(H, h, g)
+    return S, math.pi * S * (h + H) / (2.0 * c * H)
+
+
+KEYS: dict[str, Key] = {
+    "H": Key(0.05, lo=-100.0, hi=100.0, units="m", description="target solitary-wave height (goring law)"),
+    "h": Key(0.20, lo=-100.0, hi=100.0, units="m", description="still-water depth"),
+    "flume_length": Key(6.0, lo=-1000.0, hi=1000.0, units="m",
+                        description="paddle rest face (x = 0) to end wall"),
+    "paddle_law": Key("goring", type="str", choices=tuple(LAWS), description="wave-maker law"),
+    "A": Key(None, lo=-100.0, hi=100.0, units="m",
+             description="stroke of the stroke/linear/cycloid laws (default: Goring's S for H)"),
+    "t0": Key(None, lo=0.0, hi=1e4, open_lo=True, units="s",
+              description="stroke duration (default: peak speed matched to Goring's for H)"),
+    "gauges": Key((1.0, 3.0, 4.0), type="floats", lo=-1000.0, hi=1000.0, units="m",
+                  description="wave gauges gauge_<i> at these x (m from the paddle's rest face)"),
+    "wall_height": Key(None, lo=0.0, hi=100.0, open_lo=True, units="m",
+                       description="height of paddle and end wall (default 2 h)"),
+    "bottom": Key("flat", type="str", choices=("flat", "reef"), description="flat bed or a reef"),
+    "reef_toe": Key(3.0, lo=0.0, hi=1000.0, units="m", description="reef: toe of the slope"),
+    "reef_slope": Key(0.2, lo=0.0, hi=100.0, open_lo=True, description="reef: slope dz/dx (0.2 = 1:5)"),
+    "reef_rise": Key(0.10, lo=0.0, hi=100.0, open_lo=True, units="m", description="reef: height of the reef flat"),
+}
+
+
+def _check(s) -> None:
+    H, h, L = s["H"], s["h"], s["flume_length"]
+    if h <= 0:
+        raise ConfigError(f"h={h:g} m: the still-water depth must be positive")
+    if L <= 0:
+        raise ConfigError(f"flume_length={L:g} m must be positive")
+    if H <= 0:
+        raise ConfigError(f"H={H:g} m: the wave height must be positive")
+    if H >= BREAKING * h:
+        raise ConfigError(f"H={H:g} m is at or above the breaking limit {BREAKING} h = "
+                          f"{BREAKING * h:g} m: the wave would break before it forms; use a smaller H")
+    if L <= GAUGE_WH:
+        raise ConfigError(f"flume_length={L:g} m must exceed {GAUGE_WH} m (the gauge gauge_WH)")
+    for x in s["gauges"]:
+        if not 0.0 < x < L:
+            raise ConfigError(f"gauge x={x:g} m is not inside the flume (0, {L:g}) m; "
+                              f"set gauges=... within it")
+    for k in ("paddle_H", "paddle_h", "paddle_A", "paddle_t0"):
+        if s.get(k) is not None:
+            raise ConfigError(f"{k} is set by the solitary_wave case from its keys; set "
+                              f"{ {'paddle_H': 'H', 'paddle_h': 'h', 'paddle_A': 'A', 'paddle_t0': 't0'}[k]} instead")
+
+
+def _stroke(s, H, h) -> float:
+    """Largest paddle displacement of the chosen law, m (checked against the flume)."""
+    if s["paddle_law"] == "goring":
+        return solitary_constants(H, h, G)[2]
+    return s["A"]
+
+
+def build_solitary_wave(s) -> Geometry:
+    _check(s)
+    l0, L = s["dx"], s["flume_length"]
+    nw, nd = _layers(s)
+    layers = nw + nd
+    n_h = boundaries.nodes(s["h"], l0)
+    if n_h < 2:
+        raise ConfigError(f"dx={l0:g} m is too coarse for the depth h={s['h']:g} m (needs >= 2 layers)")
+    h = n_h * l0  # depth actually built (whole spacings)
+    H = s["H"]
+    wall_h = s["wall_height"] or 2.0 * h
+    if wall_h < h + 2 * l0:
+        raise ConfigError(f"wall_height={wall_h:g} m must exceed the depth h={h:g} m by 2 dx")
+    law = s["paddle_law"]
+    A_def, t0_def = default_stroke(H, h)
+    A = s["A"] if s["A"] is not None else A_def
+    t0 = s["t0"] if s["t0"] is not None else t0_def
+    s = {**s, "A": A, "t0": t0}
+    stroke = _stroke(s, H, h)
+    if stroke <= 0:
+        raise ConfigError(f"stroke A={stroke:g} m drives the paddle backwards off the flume; "
+                          f"A must be positive")
+    # the paddle must stay well clear of the end wall, and the water it displaces must stay in
+    # the flume: the level after the stroke, h L / (L - A), below the walls
+    if stroke > 0.5 * L or h * L / (L - stroke) > wall_h - l0:
+        raise ConfigError(
+            f"the paddle stroke {stroke:.4g} m drives the paddle through the water of a "
+            f"{L:g} m flume (it may travel at most half the flume, and the displaced water must "
+            f"stay below the {wall_h:g} m walls); use a smaller A (or H), or a longer flume")
+
+    # fixed walls: floor / reef and end wall as one solid region
+    if s["bottom"] == "reef":
+        if not s["reef_rise"] < h - l0:
+            raise ConfigError(f"reef_rise={s['reef_rise']:g} m leaves no water on the reef "
+                              f"(depth h={h:g} m)")
+        bed = boundaries.reef_bed(s["reef_toe"], s["reef_slope"], s["reef_rise"])
+    else:
+        def bed(x):
+            return np.zeros_like(np.asarray(x, float))
+    tol = 1e-9 * l0
+
+    def solid(x, z):
+        return (z <= bed(x) + tol) | ((x >= L - tol) & (z <= wall_h + tol))
+
+    x_lo = -(2 * layers) * l0
+    walls, wkinds = boundaries.solid_region((x_lo, L + (layers - 1) * l0),
+                                            (-(layers - 1) * l0, wall_h), l0, solid, nw, nd)
+    paddle, pkinds = boundaries.piston(wall_h, l0, nw, nd)
+    nx = boundaries.nodes(L, l0)
+    i, j = np.meshgrid(np.arange(1, nx), np.arange(1, n_h + 1), indexing="ij")
+    fx, fz = i.ravel() * l0, j.ravel() * l0
+    fluid = np.stack([fx, fz], 1)[~solid(fx, fz)]
+    # slot order: fluid, paddle (one contiguous moving block), fixed walls
+    pos = np.concatenate([fluid, paddle, walls])
+    kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), pkinds, wkinds])
+    start, stop = len(fluid), len(fluid) + len(paddle)
+    motion = PistonMotion(get_law(law), start, stop)
+
+    probes = [PaddleDisplacement("paddle_x", start, 0.0, description=(
+        f"paddle displacement from its rest face x = 0 (wall particle #{start}), {law} law"))]
+    rule = (f"eta = highest fluid particle with >= {WaveGauge.min_neighbors} fluid neighbours "
+            f"within |x - x_g| <= dx, minus the still level z = {h:.4f} m")
+    probes.append(WaveGauge("gauge_WH", GAUGE_WH, h, l0, description=f"x = {GAUGE_WH} m: {rule}"))
+    for n, xg in enumerate(s["gauges"], 1):
+        probes.append(WaveGauge(f"gauge_{n}", float(xg), h, l0, description=f"x = {xg:g} m: {rule}"))
+
+    pad = (layers + 1) * l0
+    lo = (x_lo - pad, -(layers - 1) * l0 - pad)
+    hi = (L + layers * l0 + pad, wall_h + s["domain_margin"])
+    k, c, S, T = solitary_constants(H, h, G)
+    u_max = max(peak_speed(law, H, h, A, t0), c * H / (h + H))
+    params = {"paddle_H": H, "paddle_h": h, "paddle_A": A, "paddle_t0": t0}
+    info = {"depth_built": h, "wave_k": k, "celerity": c, "goring_stroke": S,
+            "goring_duration": T, "paddle_slots": [start, stop], "stroke_A": A, "stroke_t0": t0}
+    # speed scale: twice the fastest of paddle and crest particle speed (splash margin)
+    return Geometry(pos, kind, tuple(probes), lo, hi, 2.0 * u_max, info,
+                    motions=(motion,), params=params)
+
+
+CASES: dict[str, CaseSpec] = {
+    "solitary_wave": CaseSpec(
+        "solitary_wave", "piston wave-maker in a flat 6 m flume (h = 0.2 m): solitary waves",
+        KEYS, build_solitary_wave,
+        # dt = 1e-3 s at dx = 0.01 (particle speeds stay below c H/(h+H) ~ 0.5 m/s: Courant
+        # < 0.06); t_end: the crest of the default H = 0.05 m wave reaches the 4 m gauge at 3.7 s
+        dt=1e-3, t_end=5.0, dx_ref=0.01),
+}
+
+
+# ------------------------------------------------------------------------------------------------
+# analysis of gauge traces (host side, numpy), shared by tests, notebook and benchmark
+
+def smooth(t: np.ndarray, eta: np.ndarray, window: float) -> np.ndarray:
+    """Centred moving average of ``eta`` over ``window`` seconds (uniform sampling assumed)."""
+    if len(t) < 2:
+        return eta
+    n = max(1, int(round(window / (t[1] - t[0]))))
+    if n <= 1:
+        return eta
+    kernel = np.ones(n) / n
+    pad = np.pad(eta, (n // 2, n - 1 - n // 2), mode="edge")
+    return np.convolve(pad, kernel, mode="valid")
+
+
+def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05) -> dict[str, float]:
+    """Crest of a gauge trace.
+
+    Returns:
+      dict with ``height`` (max of the ``window``-second moving average, m: the particle gauge
+      jumps by up to a spacing as particles cross the column, and the raw maximum picks the
+      noise), ``height_raw`` (max of the raw trace), ``time`` (s, the centroid of the hump
+      above half its height: robust to the noise and equal to the peak time of a symmetric
+      wave) and ``time_raw`` (arg max).
+    """
+    s = smooth(t, eta, window)
+    i = int(np.argmax(s))
+    half = 0.5 * s[i]
+    lo, hi = i, i
+    while lo > 0 and s[lo - 1] > half:
+        lo -= 1
+    while hi < len(s) - 1 and s[hi + 1] > half:
+        hi += 1
+    w = s[lo:hi + 1] - half
+    tc = float(np.sum(t[lo:hi + 1] * w) / np.sum(w)) if np.sum(w) > 0 else float(t[i])
+    return {"height": float(s[i]), "height_raw": float(np.max(eta)), "time": tc,
+            "time_raw": float(t[int(np.argmax(eta))])}
+
+
+def profile_metrics(t, eta, H: float, h: float, g: float = G,
+                    tail_end: float | None = None) -> dict[str, float]:
+    """Crest, shape and tail of one gauge trace against the analytic solitary wave.
+
+    Args:
+      t: (T,) s; eta: (T,) m; H, h: target height and depth, m.
+
+    Returns:
+      dict: ``crest`` (m, see :func:`crest`), ``crest_raw``, ``crest_error`` (relative to H),
+      ``crest_time``; ``rms`` (m) of eta - H sech^2(k c (t - t_crest)) over
+      |t - t_crest| <= 3/(kc) (the analytic wave aligned by its crest) and ``rms_over_H``;
+      ``tail`` (m): max |eta| (0.05 s moving average) from t_crest + 3/(kc) (where the analytic
+      wave is below 1 % of H) to ``tail_end`` (default 1 s later; end it before a reflection
+      arrives), the dispersive tail behind the wave, and ``tail_over_H``.
+    """
+    k, c, _, _ = solitary_constants(H, h, g)
+    a = crest(t, eta)
+    tau = 1.0 / (k * c)
+    win = np.abs(t - a["time"]) <= 3 * tau
+    ref = H / np.cosh((t - a["time"]) / tau) ** 2
+    rms = float(np.sqrt(np.mean((eta[win] - ref[win]) ** 2)))
+    tail_end = a["time"] + 3 * tau + 1.0 if tail_end is None else tail_end
+    tail_win = (t > a["time"] + 3 * tau) & (t < tail_end)
+    tail = float(np.max(np.abs(smooth(t, eta, 0.05)[tail_win]))) if np.any(tail_win) else float("nan")
+    return {"crest": a["height"], "crest_raw": a["height_raw"], "crest_error": a["height"] / H - 1,
+            "crest_time": a["time"], "rms": rms, "rms_over_H": rms / H, "tail": tail,
+            "tail_over_H": tail / H}
+
+
+def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,
+                 g: float = G, tail_end: float | None = None) -> dict[str, float]:
+    """:func:`profile_metrics` of the gauge at x_a, plus the celerity between gauges x_a < x_b.
+
+    Returns:
+      the keys of :func:`profile_metrics` (at x_a), ``crest_time_a``, ``crest_time_b``,
+      ``crest_b``, ``celerity`` ((x_b - x_a) over the crest-time difference, m/s),
+      ``celerity_theory`` sqrt(g(h + H)) and ``celerity_error`` (relative).
+    """
+    _, c, _, _ = solitary_constants(H, h, g)
+    m = profile_metrics(t, eta_a, H, h, g, tail_end)
+    b = crest(t, eta_b)
+    cel = (x_b - x_a) / (b["time"] - m["crest_time"])
+    return {**m, "crest_time_a": m["crest_time"], "crest_time_b": b["time"],
+            "crest_b": b["height"], "celerity": cel, "celerity_theory": c,
+            "celerity_error": cel / c - 1}
+
+
+def crest_time(x: float, H: float, h: float, g: float = G) -> float:
+    """Time (s) at which the Goring paddle's analytic crest passes x (m): (x + 3.8/k)/c."""
+    k, c, _, _ = solitary_constants(H, h, g)
+    return (x + 3.8 / k) / c

@@ -1,0 +1,189 @@
+"""Solitary waves from the Goring piston paddle against first-order solitary-wave theory, and the
+study's Fig. 4 analogue (computed vs target crest height, BP vs IP1).
+
+    python benchmarks/solitary_wave.py --dx 0.02 --models ip1 bp
+    python benchmarks/solitary_wave.py --dx 0.01 --models ip1 --heights 0.05
+    python benchmarks/solitary_wave.py --dx 0.02 --models ip1 --stroke   # the stroke law
+
+For each model and target height H: the crest height at x = 2.0 m (gauge_WH) against H, the
+celerity between x = 2.0 and 3.0 m against sqrt(g(h + H)), the RMS of eta(t) at 2.0 m against
+H sech^2(k(x - ct - x0)) aligned by its crest, the trailing-tail amplitude, and the mass check
+(fluid particles all active, none behind the paddle or below the floor). The flume is shortened
+to 4.0 m (default; the two gauges need no more, and the end-wall reflection reaches the 3 m
+gauge only after the wave has passed). Writes ``benchmarks/results/solitary_wave_<tag>.json``
+and figures to ``benchmarks/results/figures/`` (ignored by git).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RESULTS = os.path.join(HERE, "results")
+HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
+
+
+def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2):
+    import jaxmps
+    from jaxmps import flume as fl
+    from jaxmps.state import Kind
+
+    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(3.0,), paddle_law=law)
+    if dt:
+        kw["dt"] = dt
+    if A is not None:
+        kw["A"] = A
+    if t0 is not None:
+        kw["t0"] = t0
+    case = jaxmps.make_case("solitary_wave", **kw)
+    k, c = case.settings["wave_k"], case.settings["celerity"]
+    tau = 1.0 / (k * c)
+    # until the crest has passed 3.0 m and the tail behind it at 2.0 m has been seen, but stop
+    # before the reflection from the end wall comes back to the 2.0 m gauge
+    tc2 = fl.crest_time(2.0, H, h)
+    t_refl = tc2 + 2 * (flume - 2.0) / c - 3 * tau
+    t_end = max(fl.crest_time(3.0, H, h) + 2 * tau, min(tc2 + 3 * tau + 1.0, t_refl))
+    if law != "goring":
+        t_end = max(t_end, case.settings["stroke_t0"] + 3.0 / c + 4 * tau)
+    t_wall = time.perf_counter()
+    run = jaxmps.simulate(case, t_end=t_end, every=max(1, int(round(0.1 / case.dt))))
+    wall = time.perf_counter() - t_wall
+    t, e2 = run.probes["gauge_WH"]
+    _, e3 = run.probes["gauge_1"]
+    _, xp = run.probes["paddle_x"]
+    m = fl.wave_metrics(t, e2, e3, 2.0, 3.0, H, h, tail_end=min(tc2 + 3 * tau + 1.0, t_refl))
+    s = run.state
+    fluid = np.asarray(s.kind) == Kind.FLUID
+    x = np.asarray(s.position)
+    n0 = int(np.sum(np.asarray(case.state.active) & fluid))
+    frames_x = run.frames["position"][:, fluid, 0] - run.frames["position"][:, case.settings["paddle_slots"][0], 0][:, None]
+    m.update({
+        "model": model, "H": H, "h": h, "dx": dx, "dt": case.dt, "flume_length": flume,
+        "law": law, "stroke_A": case.settings["stroke_A"], "stroke_t0": case.settings["stroke_t0"],
+        "t_end": t_end, "steps": run.summary["steps"], "wall_s": wall,
+        "ms_per_step": run.summary["ms_per_step"], "cg_iterations_mean": run.summary["cg_iterations_mean"],
+        "particles": case.kind_counts(), "status": run.summary["status"],
+        "fluid_start": n0, "fluid_end_active": int(np.sum(np.asarray(s.active) & fluid)),
+        "min_gap_to_paddle_over_dx": float(frames_x.min() / dx),
+        "min_fluid_z_over_dx": float(x[fluid, 1].min() / dx),
+        "paddle_final": float(xp[-1]),
+        "trace": {"t": t[::5].tolist(), "eta_2m": e2[::5].tolist(), "eta_3m": e3[::5].tolist()},
+    })
+    # surface profile (highest fluid particle per 2 dx bin) at the frame nearest the crest's
+    # passage at 2.0 m, and at the last frame: is the level behind the wave back at h?
+    ft = run.frames["time"]
+    for key, when in (("profile_crest", m["crest_time_a"]), ("profile_end", ft[-1])):
+        f = int(np.argmin(np.abs(ft - when)))
+        px, pz = run.frames["position"][f][fluid, 0], run.frames["position"][f][fluid, 1]
+        edges = np.arange(0.0, flume + 1e-9, 2 * dx)
+        b = np.digitize(px, edges)
+        top = np.array([pz[b == i].max() if np.any(b == i) else np.nan for i in range(1, len(edges))])
+        m[key] = {"time": float(ft[f]), "x": (0.5 * (edges[1:] + edges[:-1])).tolist(),
+                  "eta": (top - case.settings["depth_built"]).tolist()}
+    prof = m["profile_end"]
+    xs, es = np.asarray(prof["x"]), np.asarray(prof["eta"])
+    m["level_behind_end"] = float(np.nanmedian(es[(xs > 0.5) & (xs < 1.5)]))
+    return m
+
+
+def _figures(results, tag):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from jaxmps.wavemaker import solitary_constants
+
+    out = os.path.join(RESULTS, "figures")
+    os.makedirs(out, exist_ok=True)
+    paths = []
+    goring = [r for r in results if r["law"] == "goring"]
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    for model, mk in (("bp", "s"), ("ip1", "o")):
+        rr = [r for r in goring if r["model"] == model]
+        if rr:
+            ax.plot([r["H"] for r in rr], [r["crest"] for r in rr], mk, label=f"{model.upper()}")
+    hs = np.linspace(0, 0.08, 2)
+    ax.plot(hs, hs, "k-", lw=0.8, label="target")
+    ax.plot(hs, 1.05 * hs, "k:", lw=0.8, label="±5 %")
+    ax.plot(hs, 0.95 * hs, "k:", lw=0.8)
+    ax.set_xlabel("target H (m)"); ax.set_ylabel("computed crest at x = 2.0 m (m)")
+    ax.set_title(f"Fig. 4 analogue, dx = {results[0]['dx']}")
+    ax.legend(); ax.grid(alpha=0.3)
+    p = os.path.join(out, f"fig4_{tag}.png"); fig.savefig(p, dpi=120); plt.close(fig); paths.append(p)
+    for r in results:
+        t, e = np.asarray(r["trace"]["t"]), np.asarray(r["trace"]["eta_2m"])
+        k, c, _, _ = solitary_constants(r["H"], r["h"], 9.81)
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.plot(t, e, lw=0.8, label=f"{r['model'].upper()} gauge x = 2.0 m")
+        ax.plot(t, r["H"] / np.cosh(k * c * (t - r["crest_time_a"])) ** 2, "k--", lw=1,
+                label="H sech²(k(x − ct − x0))")
+        ax.set_title(f"{r['law']} H = {r['H']} m, dx = {r['dx']}: crest {r['crest']:.4f} m "
+                     f"({100 * r['crest_error']:+.1f} %), RMS {1000 * r['rms']:.2f} mm")
+        ax.set_xlabel("t (s)"); ax.set_ylabel("η (m)"); ax.legend(); ax.grid(alpha=0.3)
+        p = os.path.join(out, f"eta_{r['law']}_{r['model']}_H{r['H']}_dx{r['dx']}.png")
+        fig.savefig(p, dpi=110); plt.close(fig); paths.append(p)
+    return paths
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--dx", type=float, default=0.02)
+    ap.add_argument("--dt", type=float, default=None, help="time step (default: the case's)")
+    ap.add_argument("--models", nargs="+", default=["ip1", "bp"])
+    ap.add_argument("--heights", nargs="+", type=float, default=list(HEIGHTS))
+    ap.add_argument("--flume", type=float, default=4.0)
+    ap.add_argument("--stroke", action="store_true",
+                    help="the stroke law at H = 0.05: A = S with t0 = Goring's T and with the matched t0")
+    ap.add_argument("--tag", default=None)
+    args = ap.parse_args()
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    from jaxmps.wavemaker import solitary_constants
+
+    results = []
+    if args.stroke:
+        for model in args.models:
+            for H in args.heights:
+                _, _, S, T = solitary_constants(H, 0.2, 9.81)
+                for t0 in (None, T):  # None: the case default (matched peak speed)
+                    results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0))
+                    r = results[-1]
+                    print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
+                          f"crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) tail {r['tail']:.4f}",
+                          flush=True)
+    else:
+        for model in args.models:
+            for H in args.heights:
+                r = one(model, H, args.dx, args.dt, args.flume)
+                results.append(r)
+                print(f"{model} H={H} dx={args.dx}: crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) "
+                      f"celerity {r['celerity']:.3f} vs {r['celerity_theory']:.3f} "
+                      f"({100 * r['celerity_error']:+.1f} %) RMS/H {r['rms_over_H']:.3f} "
+                      f"tail/H {r['tail_over_H']:.3f} fluid {r['fluid_start']}->{r['fluid_end_active']} "
+                      f"gap {r['min_gap_to_paddle_over_dx']:.2f} dx  {r['ms_per_step']:.0f} ms/step "
+                      f"{r['wall_s']:.0f} s", flush=True)
+    tag = args.tag or f"{'stroke' if args.stroke else 'goring'}_dx{args.dx}"
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                                capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = ""
+    os.makedirs(RESULTS, exist_ok=True)
+    meta = {"jax": jax.__version__, "device": str(jax.devices()[0]), "machine": platform.machine(),
+            "commit": commit, "dtype": "float64", "flume_length": args.flume}
+    path = os.path.join(RESULTS, f"solitary_wave_{tag}.json")
+    with open(path, "w") as f:
+        json.dump({"meta": meta, "results": results}, f, indent=1)
+    print("wrote", path)
+    for p in _figures(results, tag):
+        print("figure", p)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,258 @@
+"""Piston wave-maker: paddle laws against their analytic properties, moving walls inside the
+compiled step, the gap-free reef bed, input validation, and a coarse solitary wave against
+first-order theory (the full measurement is ``benchmarks/solitary_wave.py``)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmps
+from jaxmps import boundaries, flume
+from jaxmps.cli import main
+from jaxmps.state import Kind
+from jaxmps.validation import ConfigError
+from jaxmps.wavemaker import LAWS, goring_solve, solitary_constants
+
+G, h = 9.81, 0.2
+HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
+
+
+def _prm(**kw):
+    return jaxmps.make_params(**kw)
+
+
+# ------------------------------------------------------------------------------------------------
+# paddle laws (no simulation)
+
+@pytest.mark.parametrize("H", HEIGHTS)
+def test_goring_law_analytic_properties(H):
+    """Newton residual at round-off, X(inf) = S = sqrt(16Hh/3), and the paddle moves with the
+    depth-averaged velocity of the target wave at the paddle, dX/dt = c eta/(h + eta), with eta
+    the analytic H sech^2(k(x - ct - x0)), x0 = -3.8/k, evaluated at x = X(t)."""
+    k, c, S, T = solitary_constants(H, h, G)
+    assert S == pytest.approx(np.sqrt(16 * H * h / 3), rel=1e-12)
+    t = jnp.linspace(0.0, 1.5 * T, 301)
+    X, chi, res = goring_solve(t, jnp.asarray(H), jnp.asarray(h), G)
+    assert float(jnp.max(jnp.abs(res))) < 1e-13 * S
+    X_inf, _, _ = goring_solve(jnp.asarray(20 * T), jnp.asarray(H), jnp.asarray(h), G)
+    assert float(X_inf) == pytest.approx(S, rel=1e-12)
+    assert float(X[-1]) > 0.998 * S  # the stroke is essentially complete after T
+    law, prm = LAWS["goring"], _prm(paddle_H=H, paddle_h=h)
+    U = jax.vmap(lambda s: law.velocity(s, prm))(t)
+    eta = H / np.cosh(k * (np.asarray(X) - c * np.asarray(t) + 3.8 / k)) ** 2
+    np.testing.assert_allclose(np.asarray(U), c * eta / (h + eta), rtol=1e-10, atol=1e-14)
+    # and U is the time derivative of X (central differences, O(dt^2))
+    d = 1e-5
+    fd = (jax.vmap(lambda s: law.position(s + d, prm))(t[1:])
+          - jax.vmap(lambda s: law.position(s - d, prm))(t[1:])) / (2 * d)
+    np.testing.assert_allclose(np.asarray(fd), np.asarray(U[1:]), rtol=1e-6, atol=1e-9)
+    # a solitary wave of crest speed c H/(h + H): the paddle's peak speed
+    assert float(jnp.max(U)) == pytest.approx(c * H / (h + H), rel=1e-3)
+
+
+def test_goring_stroke_is_differentiable_in_H():
+    """The traced target height has a gradient through the Newton iterations: d X(inf)/dH equals
+    dS/dH = S / (2H)."""
+    H = 0.05
+    _, _, S, T = solitary_constants(H, h, G)
+    f = lambda HH: LAWS["goring"].position(jnp.asarray(20 * T), _prm(paddle_H=HH, paddle_h=h))
+    assert float(jax.grad(f)(jnp.asarray(H))) == pytest.approx(S / (2 * H), rel=1e-8)
+
+
+@pytest.mark.parametrize("name", ["stroke", "linear", "cycloid"])
+def test_stroke_laws_position_and_velocity(name):
+    """X(0) = 0, X(t0) = A and X = A after; the velocity is the derivative of the position
+    (central differences away from the ends, where linear's velocity jumps)."""
+    A, t0 = 0.23, 1.2
+    law, prm = LAWS[name], _prm(paddle_A=A, paddle_t0=t0)
+    pos = jax.vmap(lambda s: law.position(s, prm))
+    vel = jax.vmap(lambda s: law.velocity(s, prm))
+    assert float(law.position(jnp.asarray(0.0), prm)) == pytest.approx(0.0, abs=1e-15)
+    np.testing.assert_allclose(np.asarray(pos(jnp.asarray([t0, 1.5 * t0, 10 * t0]))), A, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(vel(jnp.asarray([1.5 * t0, 10 * t0]))), 0.0, atol=1e-15)
+    t = jnp.linspace(0.02 * t0, 0.98 * t0, 97)
+    d = 1e-6
+    fd = (pos(t + d) - pos(t - d)) / (2 * d)
+    np.testing.assert_allclose(np.asarray(fd), np.asarray(vel(t)), rtol=1e-6, atol=1e-8)
+    # displaced distance = integral of the velocity
+    tt = np.linspace(0, t0, 20001)
+    assert np.trapezoid(np.asarray(vel(jnp.asarray(tt))), tt) == pytest.approx(A, rel=1e-4)
+
+
+def test_default_stroke_matches_the_wave_volume_and_peak_speed():
+    """A = 2H/(kh) (displaced volume = wave volume); the half-cosine's peak speed equals
+    Goring's c H/(h + H)."""
+    H = 0.05
+    k, c, S, _ = solitary_constants(H, h, G)
+    A, t0 = flume.default_stroke(H, h)
+    assert A * h == pytest.approx(2 * H / k, rel=1e-12)
+    assert np.pi * A / (2 * t0) == pytest.approx(c * H / (h + H), rel=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------
+# geometry and validation
+
+def _reef_walls(l0=0.02):
+    z_b = boundaries.reef_bed(3.0, 0.2, 0.10)
+    solid = lambda x, z: z <= z_b(x) + 1e-12
+    pos, kinds = boundaries.solid_region((2.5, 5.0), (-0.06, 0.4), l0, solid, 2, 2)
+    return pos, kinds, z_b, l0
+
+
+def test_reef_bed_has_no_leak_gap():
+    """The 1:5 reef slope (toe 3.0 m, rise 0.10 m) on the lattice is a staircase: each column's
+    top wall node lies within one spacing below the true bed line, neighbouring tops differ by at
+    most one spacing (each step closed by the filled column below it, so the wetted boundary is
+    a chain of particles one spacing apart: nothing of diameter l0 passes), every column has the
+    full wall + dummy thickness (4 nodes) under its top, and no wall node is above the bed."""
+    pos, kinds, z_b, l0 = _reef_walls()
+    ix = np.rint(pos[:, 0] / l0).astype(int)
+    iz = np.rint(pos[:, 1] / l0).astype(int)
+    cells = set(zip(ix.tolist(), iz.tolist()))
+    cols = sorted(i for i in set(ix.tolist()) if 2.6 < i * l0 < 4.9)
+    top = {i: max(z for (ii, z) in cells if ii == i) for i in cols}
+    for i in cols:
+        assert z_b(i * l0) - l0 < top[i] * l0 <= z_b(i * l0) + 1e-9
+        assert all((i, top[i] - m) in cells for m in range(4))
+        assert kinds[(ix == i) & (iz == top[i])][0] == Kind.WALL
+    assert max(abs(top[a] - top[b]) for a, b in zip(cols[:-1], cols[1:])) <= 1
+    assert np.all(pos[:, 1] <= z_b(pos[:, 0]) + 1e-9)
+    assert set(np.unique(kinds)) == {Kind.WALL, Kind.DUMMY}
+
+
+def test_no_particle_leaks_through_the_reef():
+    """Dynamic check: a solitary wave (H = 0.07 m, dx = 0.04, BP) runs up a 1:5 reef slope whose
+    toe is 0.5 m from the paddle; no fluid particle ever gets below the staircase bed."""
+    case = jaxmps.make_case("solitary_wave", dx=0.04, dt=4e-3, H=0.07, bottom="reef",
+                            reef_toe=0.5, reef_rise=0.1, flume_length=2.1, gauges=(1.0,))
+    run = jaxmps.simulate(case, t_end=1.6, every=40)
+    assert run.summary["status"] == 0
+    fluid = np.asarray(case.state.kind) == Kind.FLUID
+    z_b = boundaries.reef_bed(0.5, 0.2, 0.1)
+    pos = run.frames["position"][:, fluid]
+    l0 = case.cfg.l0
+    top = np.floor(z_b(pos[..., 0]) / l0 + 1e-9) * l0  # staircase top node under x
+    assert np.min(pos[..., 1] - top) > 0.4 * l0
+    tp, e = run.probes["gauge_1"]
+    assert e.max() > 0.03  # the wave did run up onto the reef flat (x = 1.0 m)
+
+
+@pytest.mark.parametrize("overrides, match", [
+    ({"H": 0.16}, "breaking"),
+    ({"H": 0.2}, "breaking"),
+    ({"h": -0.2}, "depth must be positive"),
+    ({"H": -0.05}, "height must be positive"),
+    ({"paddle_law": "stroke", "A": -0.1}, "backwards off the flume"),
+    ({"paddle_law": "stroke", "A": 2.0, "flume_length": 3.0, "gauges": (1.0,)}, "through the water"),
+    ({"gauges": (7.0,)}, "not inside the flume"),
+    ({"flume_length": -1.0}, "positive"),
+    ({"paddle_H": 0.05}, "set H instead"),
+])
+def test_bad_input_is_a_clear_config_error(overrides, match):
+    with pytest.raises(ConfigError, match=match):
+        jaxmps.make_case("solitary_wave", dx=0.04, **overrides)
+
+
+def test_cli_bad_wave_input_exits_2(capsys, tmp_path):
+    code = main(["run", "solitary_wave", "--dx", "0.04", "--set", "H=0.17", "--quiet",
+                 "--out", str(tmp_path / "x.h5")])
+    err = capsys.readouterr().err
+    assert code == 2 and "breaking" in err and "Traceback" not in err
+
+
+# ------------------------------------------------------------------------------------------------
+# moving walls in the compiled step: one shared coarse wave run
+
+H_RUN, X_A, X_B, LENGTH = 0.07, 1.0, 1.8, 2.6
+
+
+@pytest.fixture(scope="module")
+def wave_case():
+    """Goring paddle, H = 0.07 m on h = 0.2 m, dx = 0.025 (8 layers of water), IP1, a 2.6 m
+    flume, gauges at 1.0 m (gauge_1) and 1.8 m (gauge_2); the end-wall reflection reaches the
+    1.8 m gauge after t = 2.3 s."""
+    return jaxmps.make_case("solitary_wave", dx=0.025, dt=2.5e-3, model="ip1", H=H_RUN,
+                            flume_length=LENGTH, gauges=(X_A, X_B))
+
+
+@pytest.fixture(scope="module")
+def wave_run(wave_case):
+    return jaxmps.simulate(wave_case, t_end=2.3, every=40)
+
+
+def test_paddle_follows_the_law_and_fixed_walls_stay(wave_case, wave_run):
+    """Every paddle particle (wall and dummy) sits at rest + X(t) - X(0) and carries U(t) (float64
+    round-off over 920 steps); paddle_x records the same; the fixed walls never move."""
+    s0, s1 = wave_case.settings["paddle_slots"]
+    law, prm = LAWS["goring"], wave_case.params
+    s = wave_run.state
+    t = s.time
+    X = float(law.position(t, prm) - law.position(jnp.zeros_like(t), prm))
+    x0, x1 = np.asarray(wave_case.state.position), np.asarray(s.position)
+    np.testing.assert_allclose(x1[s0:s1, 0] - x0[s0:s1, 0], X, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(x1[s0:s1, 1], x0[s0:s1, 1])
+    np.testing.assert_allclose(np.asarray(s.velocity)[s0:s1, 0], float(law.velocity(t, prm)),
+                               rtol=1e-12)
+    fixed = np.asarray(wave_case.state.kind) != Kind.FLUID
+    fixed[s0:s1] = False
+    np.testing.assert_array_equal(x1[fixed], x0[fixed])
+    tp, xp = wave_run.probes["paddle_x"]
+    ref = jax.vmap(lambda tt: law.position(tt, prm) - law.position(0.0 * tt, prm))(jnp.asarray(tp))
+    np.testing.assert_allclose(xp, np.asarray(ref), atol=1e-12)
+    assert xp[-1] > 0.95 * wave_case.settings["goring_stroke"]
+
+
+def test_mass_conserved_and_no_particle_through_the_paddle(wave_case, wave_run):
+    """All fluid particles stay active, in front of the moving paddle face (at every saved
+    frame), above the floor and before the end wall; the water volume (particle count) is
+    unchanged."""
+    kind = np.asarray(wave_case.state.kind)
+    fluid = kind == Kind.FLUID
+    s0 = wave_case.settings["paddle_slots"][0]
+    assert wave_run.summary["status"] == 0
+    assert np.all(np.asarray(wave_run.state.active)[fluid])
+    assert np.all(wave_run.diagnostics["n_active"] == len(kind))
+    pos = wave_run.frames["position"]
+    gap = pos[:, fluid, 0] - pos[:, s0, 0][:, None]
+    l0 = wave_case.cfg.l0
+    assert gap.min() > 0.5 * l0
+    assert pos[:, fluid, 1].min() > 0.5 * l0
+    assert pos[:, fluid, 0].max() < LENGTH - 0.5 * l0
+
+
+def test_coarse_solitary_wave_height_and_celerity(wave_case, wave_run):
+    """dx = 0.025 (8 layers) is coarse; the targets of the issue are for dx = 0.01 (benchmark).
+    Here: the crest at 1.8 m within 20 % of H, the celerity between 1.0 and 1.8 m within 6 % of
+    sqrt(g(h + H)), the shape within 25 % RMS of the analytic sech^2 aligned by its crest, and
+    still water ahead of the wave (measured values in the assert messages)."""
+    t, e_a = wave_run.probes["gauge_1"]
+    _, e_b = wave_run.probes["gauge_2"]
+    m = flume.profile_metrics(t, e_b, H_RUN, h)
+    mc = flume.wave_metrics(t, e_a, e_b, X_A, X_B, H_RUN, h)
+    info = {k: round(v, 4) for k, v in m.items()} | {"celerity_error": mc["celerity_error"]}
+    print("coarse solitary wave:", info)
+    assert abs(m["crest_error"]) < 0.20, info
+    assert abs(mc["celerity_error"]) < 0.06, info
+    assert m["rms_over_H"] < 0.25, info
+    k, c, _, _ = solitary_constants(H_RUN, h, G)
+    ahead = t < flume.crest_time(X_B, H_RUN, h) - 4.5 / (k * c)
+    assert np.max(np.abs(e_b[ahead])) < 0.3 * wave_case.cfg.l0 + 0.02 * H_RUN, info
+
+
+def test_ip2_sees_the_wall_velocity_in_its_divergence_source():
+    """IP2's source is -div u*/dt, so a moving wall only pushes the water if its velocity is
+    right. A piston started at constant speed U (linear law): after 0.1 s, the water next to the
+    paddle moves with it (mean u_x within 15 % of U), and no water is behind the paddle."""
+    U = 0.1
+    case = jaxmps.make_case("solitary_wave", dx=0.04, dt=2e-3, model="ip2", paddle_law="linear",
+                            A=0.1, t0=1.0, flume_length=2.2, gauges=(1.0,))
+    run = jaxmps.simulate(case, t_end=0.1, every=50)
+    s = run.state
+    fluid = np.asarray(s.kind) == Kind.FLUID
+    x, u = np.asarray(s.position), np.asarray(s.velocity)
+    s0 = case.settings["paddle_slots"][0]
+    near = fluid & (x[:, 0] - x[s0, 0] < 2.5 * case.cfg.l0) & (x[:, 1] < 0.15)
+    assert near.sum() >= 6
+    assert np.mean(u[near, 0]) == pytest.approx(U, rel=0.15)
+    assert np.all(x[fluid, 0] > x[s0, 0])
+    assert x[s0, 0] == pytest.approx(0.01, abs=1e-12)

@@ -6,10 +6,13 @@ Public surface::
     run = jaxmps.simulate(case, t_end=0.5, out="run.h5", progress=True)
     traces = jaxmps.rollout(case, case.params, n_steps=200)     # pure, differentiable
     run = jaxmps.io.load("run.h5")
+    batch, coords = jaxmps.ensemble.grid(case.params, a0=[0.05, 0.1])
+    traces = jaxmps.ensemble.ensemble(case, batch, n_steps=200)  # vmapped, sharded
+    result = jaxmps.calibration.calibrate(case, loss, ("a0", "a1"), n_steps=200)
 """
 __version__ = "0.1.0"
 
-from . import io  # noqa: E402
+from . import calibration, ensemble, io  # noqa: E402
 from .cases import CASES, Case, case_keys, make_case  # noqa: E402
 from .config import StaticConfig, lattice_reference  # noqa: E402
 from .driver import SimulationError, resume, rollout, simulate  # noqa: E402
@@ -19,7 +22,7 @@ from .state import Kind, ParticleState, Status, Surface  # noqa: E402
 from .validation import ConfigError  # noqa: E402
 
 __all__ = [
-    "CASES", "Case", "ConfigError", "Kind", "MODELS", "Params", "ParticleState", "PressureModel",
+    "CASES", "Case", "ConfigError", "calibration", "ensemble", "Kind", "MODELS", "Params", "ParticleState", "PressureModel",
     "SimulationError", "StaticConfig", "Status", "Surface", "case_keys", "io", "lattice_reference",
     "make_case", "make_params", "resume", "rollout", "simulate",
 ]

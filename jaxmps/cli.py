@@ -1,4 +1,4 @@
-"""Command line: ``jaxmps cases | run | plot`` (``docs/interfaces.md``).
+"""Command line: ``jaxmps cases | run | plot | calibrate`` (``docs/interfaces.md``).
 
 Exit codes: 0 success; 2 invalid input (one message on stderr, no traceback, no file written);
 1 a run that failed numerically (message with step and cause; output up to the last good frame).
@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+
+import numpy as np
 
 USAGE_EXIT, FAIL_EXIT = 2, 1
 
@@ -26,26 +28,87 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a case and write an HDF5 run file")
     r.add_argument("case")
-    r.add_argument("--model", help="pressure model: bp (default), ip1, ip2")
-    r.add_argument("--dx", type=str, help="particle spacing, m")
-    r.add_argument("--dt", type=str, help="time step, s")
+    _case_options(r)
     r.add_argument("--t-end", type=str, help="simulated time, s")
     r.add_argument("--out", help="run file (default CASE.h5)")
     r.add_argument("--every", type=int, help="save a frame every N steps")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a case or model key (repeatable); lists are comma-separated")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--float32", action="store_true", help="single precision (default float64)")
     r.add_argument("--plot", metavar="DIR", help="also write the standard figures into DIR")
     r.add_argument("--resume", metavar="FILE.h5",
                    help="continue a killed or crashed run from the last checkpoint in FILE.h5 "
                         "(its settings are used; the other options are ignored)")
+
+    k = sub.add_parser("calibrate", help="fit model coefficients to a reference pressure trace "
+                                         "by gradient (optax) through the whole rollout")
+    k.add_argument("case")
+    _case_options(k)
+    k.add_argument("--fit", required=True, help="comma-separated coefficients, e.g. a0,a1 or gamma,c")
+    k.add_argument("--reference", required=True, metavar="SRC",
+                   help="CSV with t_star,p_star (needs --H) or t,p columns; or RUN.h5:PROBE")
+    k.add_argument("--probe", help="probe of the case to fit (default: the case's first probe)")
+    k.add_argument("--H", type=float, help="column height of the non-dimensional reference, m "
+                                           "(default: the case's column_height or depth)")
+    k.add_argument("--t-end", type=float, help="rollout length, s (default: end of the reference)")
+    k.add_argument("--shift", type=float, default=0.0, help="add this to the reference's times, s")
+    k.add_argument("--align", type=float, metavar="P",
+                   help="shift the reference so that its first crossing of P (Pa) matches the "
+                        "start model's (overrides --shift)")
+    k.add_argument("--window", type=float, default=0.0,
+                   help="moving-average window applied to both traces, s (the study: 0.1)")
+    k.add_argument("--t-min", type=float, help="fit window start, s")
+    k.add_argument("--t-max", type=float, help="fit window end, s")
+    k.add_argument("--nondim", action="store_true",
+                   help="loss and figure on p* = p/(rho g H), t* = t sqrt(g/H)")
+    k.add_argument("--start", default="", help="start values, e.g. a0=0.3,a1=0.5")
+    k.add_argument("--bounds", default="", help="search intervals, e.g. a0=0:0.5,a1=0.5:1.5")
+    k.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs")
+    k.add_argument("--lr", type=float, default=0.05, help="Adam learning rate (logit space)")
+    k.add_argument("--iterations", type=int, default=20)
+    k.add_argument("--chunk", type=int, default=50, help="steps per checkpointed chunk")
+    k.add_argument("--out", default="calibration", help="report folder (JSON + figures)")
 
     pl = sub.add_parser("plot", help="figures of a run file")
     pl.add_argument("file")
     pl.add_argument("--out", help="output folder (default: FILE without .h5, plus _plots)")
     pl.add_argument("--movie", action="store_true", help="also write an animated GIF")
     return p
+
+
+def _case_options(p) -> None:
+    p.add_argument("--model", help="pressure model: bp (default), ip1, ip2")
+    p.add_argument("--dx", type=str, help="particle spacing, m")
+    p.add_argument("--dt", type=str, help="time step, s")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case or model key (repeatable); lists are comma-separated")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--float32", action="store_true", help="single precision (default float64)")
+
+
+def _overrides(args) -> dict:
+    """Case overrides from --set/--model/--dx/--dt; raises ConfigError for a malformed --set."""
+    from .validation import ConfigError
+
+    overrides = {}
+    for item in args.set:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r} must be KEY=VALUE")
+        k, v = item.split("=", 1)
+        overrides[k.strip()] = v.strip()
+    for key in ("model", "dx", "dt"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    return overrides
+
+
+def _pairs(text: str, what: str) -> dict[str, str]:
+    from .validation import ConfigError
+
+    out = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        if "=" not in item:
+            raise ConfigError(f"--{what} {item!r} must be NAME=VALUE")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
 
 
 def _fail(msg: str, code: int) -> int:
@@ -83,19 +146,8 @@ def _cmd_run(args) -> int:
     if args.resume:
         return _resume(args)
 
-    overrides = {}
-    for item in args.set:
-        if "=" not in item:
-            return _fail(f"--set {item!r} must be KEY=VALUE", USAGE_EXIT)
-        k, v = item.split("=", 1)
-        overrides[k.strip()] = v.strip()
-    if args.model:
-        overrides["model"] = args.model
-    if args.dx is not None:
-        overrides["dx"] = args.dx
-    if args.dt is not None:
-        overrides["dt"] = args.dt
     try:
+        overrides = _overrides(args)
         t_end = None
         if args.t_end is not None:
             t_end = Key(1.0, lo=0.0, hi=1e6, open_lo=True, units="s").parse("t_end", args.t_end)
@@ -164,6 +216,76 @@ def _resume(args) -> int:
     return 0
 
 
+def _cmd_calibrate(args) -> int:
+    import math
+
+    import jax
+
+    if not args.float32:
+        jax.config.update("jax_enable_x64", True)
+    import optax
+
+    from . import calibration as cal
+    from . import make_case, rollout
+    from .validation import ConfigError
+
+    try:
+        case = make_case(args.case, **_overrides(args))
+        fit = tuple(filter(None, (f.strip() for f in args.fit.split(","))))
+        start = {k: float(v) for k, v in _pairs(args.start, "start").items()}
+        bounds = {}
+        for k, v in _pairs(args.bounds, "bounds").items():
+            lo, _, hi = v.partition(":")
+            bounds[k] = (float(lo), float(hi))
+        cal.make_bounds(fit, bounds)
+        unknown = set(start) - set(fit)
+        if unknown:
+            raise ConfigError(f"--start names {sorted(unknown)}, which are not in --fit {args.fit}")
+        probes = [p.name for p in case.probes]
+        probe = args.probe or probes[0]
+        if probe not in probes:
+            raise ConfigError(f"case {case.name!r} has no probe {probe!r}; probes: {', '.join(probes)}")
+        H = args.H or case.settings.get("column_height") or case.settings.get("depth")
+        rho, g = float(case.params.rho), abs(float(case.params.gz))
+        ref = cal.load_reference(args.reference, H=H, rho=rho, g=g)
+        t_end = args.t_end or min(float(ref.time[-1] + args.shift), 10.0)
+        if not t_end > 0:
+            raise ConfigError(f"--t-end {t_end:g} s: need a positive rollout length")
+        n_steps = max(1, int(round(t_end / case.dt)))
+        if args.iterations < 1 or args.chunk < 1:
+            raise ConfigError("--iterations and --chunk must be positive")
+    except (ConfigError, cal.CalibrationError, ValueError) as e:
+        return _fail(str(e), USAGE_EXIT)
+    scale = rho * g * H if (args.nondim and H) else None
+    loss = cal.TraceLoss(probe, ref, shift=args.shift, window=args.window, t_min=args.t_min,
+                         t_max=args.t_max, scale=scale)
+    sys.stderr.write(f"jaxmps: calibrate {fit} of {case.name} model={case.cfg.model} "
+                     f"dx={case.cfg.l0:g} m dt={case.dt:g} s against {ref.name} on {probe}, "
+                     f"{n_steps} steps\n")
+    try:
+        if args.align is not None:
+            tr = jax.jit(lambda p: rollout(case, p, n_steps, chunk=args.chunk))(
+                case.params.replace(**start))
+            model_trace = cal.Trace(np.asarray(tr["time"]), np.asarray(tr[probe]))
+            loss = loss.aligned(model_trace, args.align)
+            sys.stderr.write(f"jaxmps: onset alignment shifts the reference by {loss.shift:+.4f} s\n")
+        opt = optax.adam(args.lr) if args.optimizer == "adam" else None
+        res = cal.calibrate(case, loss, fit, n_steps, start=start, bounds=bounds, optimizer=opt,
+                            iterations=args.iterations, chunk=args.chunk,
+                            progress=not args.quiet)
+    except (ConfigError, cal.CalibrationError) as e:
+        return _fail(str(e), FAIL_EXIT if isinstance(e, cal.CalibrationError) else USAGE_EXIT)
+    ts = math.sqrt(H / g) if scale else None
+    paths = cal.report(res, args.out, scale=scale, time_scale=ts)
+    print(f"loss {res.loss_initial:.5g} -> {res.loss_best:.5g} in {len(res.history)} iterations "
+          f"({res.wall_s:.1f} s, first incl. compile {res.compile_s:.1f} s)")
+    for k in fit:
+        print(f"  {k:8s} {res.initial[k]:.6g} -> {res.best[k]:.6g}")
+    for p in paths:
+        print(p)
+    return 0
+
+
 def _cmd_plot(args) -> int:
     from .io import RunFileError, load
 
@@ -181,7 +303,8 @@ def _cmd_plot(args) -> int:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    return {"cases": _cmd_cases, "run": _cmd_run, "plot": _cmd_plot}[args.command](args)
+    return {"cases": _cmd_cases, "run": _cmd_run, "plot": _cmd_plot,
+            "calibrate": _cmd_calibrate}[args.command](args)
 
 
 if __name__ == "__main__":

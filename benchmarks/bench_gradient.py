@@ -1,0 +1,80 @@
+"""Forward vs reverse-mode cost of a rollout gradient (issue 6): the dam break at dx = 0.02.
+
+For each rollout length, in a fresh subprocess (so peak RSS is that length's own):
+forward time of the jitted rollout, time of jit(grad) of a wall-pressure loss w.r.t. the IP1
+coefficients, compile times, XLA's buffer estimate (``memory_analysis``) and peak RSS.
+
+    python benchmarks/bench_gradient.py --steps 100 1000 5000 --json benchmarks/results/gradient.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+CHILD = r"""
+import json, resource, sys, time
+import jax, jax.numpy as jnp
+jax.config.update("jax_enable_x64", True)
+import jaxmps
+n, chunk, model, dx, policy = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5]
+case = jaxmps.make_case("dam_break", dx=dx, model=model)
+fit = ("a0", "a1", "a2") if model == "ip1" else ("gamma", "c") if model == "ip2" else ("relax", "nu")
+
+def loss(prm):
+    tr = jaxmps.rollout(case, prm, n, chunk=chunk)
+    return jnp.mean(tr["wall_pressure"] ** 2) / 1e8 + jnp.mean(tr["front"])
+
+fwd = jax.jit(loss)
+grad = jax.jit(jax.grad(loss))
+out = {"steps": n, "chunk": chunk, "model": model, "dx": dx,
+       "particles": case.n_particles, "device": str(jax.devices()[0]),
+       "jax": jax.__version__}
+for name, f in (("forward", fwd), ("gradient", grad)):
+    t = time.perf_counter()
+    lowered = f.lower(case.params)
+    comp = lowered.compile()
+    out[name + "_compile_s"] = time.perf_counter() - t
+    m = comp.memory_analysis()
+    out[name + "_xla_temp_MiB"] = (m.temp_size_in_bytes if m else 0) / 2**20
+    jax.block_until_ready(comp(case.params))
+    t = time.perf_counter()
+    r = jax.block_until_ready(comp(case.params))
+    out[name + "_s"] = time.perf_counter() - t
+out["ratio"] = out["gradient_s"] / out["forward_s"]
+out["peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps(out))
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, nargs="+", default=[100, 1000])
+    ap.add_argument("--chunk", type=int, default=50)
+    ap.add_argument("--model", default="ip1")
+    ap.add_argument("--dx", type=float, default=0.02)
+    ap.add_argument("--json", default="benchmarks/results/gradient.json")
+    a = ap.parse_args(argv)
+    rows = []
+    for n in a.steps:
+        r = subprocess.run([sys.executable, "-c", CHILD, str(n), str(a.chunk), a.model,
+                            str(a.dx), "none"], capture_output=True, text=True)
+        if r.returncode:
+            sys.stderr.write(r.stderr[-2000:])
+            return 1
+        rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
+        x = rows[-1]
+        print(f"{n:6d} steps  forward {x['forward_s']:8.2f} s  gradient {x['gradient_s']:8.2f} s "
+              f"({x['ratio']:.2f}x)  compile {x['forward_compile_s']:.1f}/{x['gradient_compile_s']:.1f} s"
+              f"  XLA temp {x['gradient_xla_temp_MiB']:.0f} MiB  peak RSS {x['peak_rss_MiB']:.0f} MiB",
+              flush=True)
+    os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
+    with open(a.json, "w") as f:
+        json.dump(rows, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""Gradients through whole (checkpointed) rollouts: adjoint PPE gradients against central finite
+differences in float64 for every calibrated coefficient, and one compilation of jit(grad)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmps
+
+#: a small tank at rest (dx = 0.04: 7 x 7 fluid particles): the start-up transient of the
+#: bottom pressure is smooth, and every IP1/IP2 source term takes part in it.
+SMALL_TANK = dict(dx=0.04, tank_width=0.3, depth=0.3, tank_height=0.4)
+
+
+def _fd(f, x, rel=1e-5):
+    """Central difference with a step of ``rel`` |x|. A rollout loss is only piecewise smooth
+    (pressure clamped at 0, surface flags and neighbour lists switch at thresholds): steps of
+    1e-3 |x| straddle such switches and disagree with the exact gradient by ~1e-3, steps of
+    1e-5 |x| stay inside one smooth piece (truncation ~1e-10, rounding and CG ~1e-7)."""
+    h = rel * abs(x)
+    return (f(x + h) - f(x - h)) / (2 * h)
+
+
+@pytest.fixture(scope="module", params=["ip1", "ip2"])
+def tank(request):
+    case = jaxmps.make_case("hydrostatic", model=request.param, cg_tol=1e-12, **SMALL_TANK)
+
+    def loss(prm):
+        tr = jaxmps.rollout(case, prm, 40, chunk=10)
+        return jnp.mean(tr["bottom_pressure"] ** 2) / 1e6
+
+    return case, jax.jit(loss), jax.jit(jax.grad(loss))
+
+
+COEFFS = {"ip1": ("a0", "a1", "a2", "nu", "p_art"), "ip2": ("gamma", "c", "nu")}
+#: FD step relative to the value: nu changes the loss by only ~3e-11 over a 1e-5 step (below
+#: the CG noise of the loss), and the loss is linear in nu far beyond 1e-2 steps.
+REL = {"nu": 1e-2}
+
+
+def test_pressure_trace_gradients_match_finite_differences(tank):
+    """d(mean squared bottom pressure over 40 steps)/d(coefficient), rel. 1e-5."""
+    case, loss, grad = tank
+    g = grad(case.params)
+    for name in COEFFS[case.cfg.model]:
+        v = float(getattr(case.params, name))
+        fd = _fd(lambda x: float(loss(case.params.replace(**{name: x}))), v, REL.get(name, 1e-5))
+        ad = float(getattr(g, name))
+        assert abs(fd) > 1e-12, f"{name}: the loss does not depend on it"
+        assert ad == pytest.approx(fd, rel=1e-5), name
+
+
+def test_jit_grad_compiles_once(tank):
+    case, _, grad = tank
+    grad(case.params)
+    n = grad._cache_size()
+    grad(case.params.replace(gamma=0.02, a0=0.1))  # other values: same compilation
+    assert grad._cache_size() == n == 1
+
+
+def test_dam_break_gradient_before_impact():
+    """Small dam break (dx = 0.04), IP1, 40 steps: surge front and column height against the
+    coefficients of the source and the viscosity."""
+    case = jaxmps.make_case("dam_break", dx=0.04, model="ip1", cg_tol=1e-12)
+
+    def loss(prm):
+        tr = jaxmps.rollout(case, prm, 40, chunk=10)
+        return jnp.mean(tr["column_height"]) + jnp.mean(tr["front"])
+
+    g = jax.jit(jax.grad(loss))(case.params)
+    f = jax.jit(loss)
+    for name in ("a0", "a1", "nu"):
+        v = float(getattr(case.params, name))
+        fd = _fd(lambda x: float(f(case.params.replace(**{name: x}))), v, REL.get(name, 1e-5))
+        assert float(getattr(g, name)) == pytest.approx(fd, rel=1e-5), name

@@ -326,7 +326,7 @@ def _constrain(z, fit, bounds, base):
 
 
 def objective(case, loss: TraceLoss, fit: Sequence[str], bounds: dict[str, Bounds],
-              n_steps: int, *, chunk: int = 50, base: Params | None = None):
+              n_steps: int, *, chunk: int = 16, base: Params | None = None):
     """``(f, times)``: ``f(z) -> (loss, traces)`` is the loss of a rollout at unconstrained
     variables ``z`` (dict name -> 0-d array), differentiable; ``base`` supplies the other
     coefficients; ``times`` (n_steps,) s are the rollout's sample times."""
@@ -378,7 +378,7 @@ def _iteration(cfg, model, probes, probe, fit, bounds, n_steps, chunk, width, op
 def calibrate(case, loss: TraceLoss, fit: Sequence[str], n_steps: int, *,
               start: dict[str, float] | None = None,
               bounds: dict[str, tuple[float, float]] | None = None,
-              optimizer=None, iterations: int = 40, chunk: int = 50, tol: float = 0.0,
+              optimizer=None, iterations: int = 40, chunk: int = 16, tol: float = 0.0,
               progress: bool = True, stream=None) -> CalibrationResult:
     """Fit the coefficients ``fit`` of ``case`` so that its probe matches the reference.
 

@@ -20,7 +20,7 @@ from . import operators as ops
 from .config import StaticConfig, lattice_reference
 from .params import PARAM_SPECS, Params, make_params
 from .pressure_models import MODELS, PressureModel, get_model
-from .probes import ColumnHeight, ParticlePressure, SurgeFront
+from .probes import ColumnHeight, ParticlePressure, SurgeFront, sensor_weights
 from .state import Kind, NeighborList, ParticleState, Surface
 from .validation import ConfigError, Key, check
 
@@ -182,12 +182,23 @@ def _build_dam_break(s) -> Geometry:
     right = np.zeros(len(pos), bool)
     right[len(fluid):] = np.isclose(wall[:, 0], boundaries.nodes(w, l0) * l0) & (kinds == Kind.WALL)
     probes, chosen = [], {}
+    col = np.nonzero(right)[0]
+    col = col[np.argsort(pos[col, 1])]
     for name, z in [("wall_pressure", 0.02)] + [
             (f"wall_pressure_{i + 1}", z) for i, z in enumerate(s["sensor_heights"])]:
-        i = _nearest(pos, right, (w, z))
-        chosen[name] = i
-        probes.append(ParticlePressure(name, (i,), description=(
-            f"first-layer right-wall particle #{i} at z = {pos[i, 1]:.4f} m (target {z:g} m)")))
+        if s["sensor_size"] is None or name == "wall_pressure":
+            i = _nearest(pos, right, (w, z))
+            chosen[name] = i
+            probes.append(ParticlePressure(name, (i,), description=(
+                f"first-layer right-wall particle #{i} at z = {pos[i, 1]:.4f} m (target {z:g} m)")))
+            continue
+        k, wts = sensor_weights(pos[col, 1], z, s["sensor_size"])
+        idx = tuple(int(j) for j in col[k])
+        chosen[name] = list(idx)
+        probes.append(ParticlePressure(name, idx, weights=tuple(float(x) for x in wts),
+                                       description=(
+            f"sensor at z = {z:g} m, face {s['sensor_size']:g} m: linear interpolation of the "
+            f"first-layer right-wall pressure, averaged over the face ({len(idx)} particles)")))
     probes.append(SurgeFront("front", 0.0, 0.0, band=1.5 * l0, description=(
         "largest x of a fluid particle within 1.5 dx of the floor having >= 2 fluid neighbours "
         "within the PND radius, from the left wall line")))
@@ -214,7 +225,11 @@ CASES: dict[str, CaseSpec] = {
          "column_width": Key(0.4, lo=0.0, hi=100.0, open_lo=True, units="m", description="water column width"),
          "column_height": Key(0.8, lo=0.0, hi=100.0, open_lo=True, units="m", description="water column height"),
          "sensor_heights": Key((), type="floats", lo=0.0, hi=100.0, units="m",
-                               description="extra right-wall probes wall_pressure_<i> at these heights")},
+                               description="extra right-wall probes wall_pressure_<i> at these heights"),
+         "sensor_size": Key(None, lo=0.0, hi=1.0, units="m",
+                            description="face of the wall_pressure_<i> sensors: the wall pressure "
+                                        "interpolated linearly between wall particles and averaged "
+                                        "over the face (0 = point sensor; default: nearest particle)")},
         # dt = 1e-3 s (the study's) up to dx = 0.02, halved at the study's dx = 0.01 where the
         # impact jet reaches Courant numbers > 1 at 1e-3 s. The run-up jet overtops the 1 m wall
         # at dx = 0.01 (t > 0.6 s): splash leaving the open tank becomes ghosts, counted.
@@ -246,18 +261,43 @@ def _auto_capacity(cfg_like: dict[str, float]) -> tuple[int, int]:
     return k_cap, m_cap
 
 
-def make_case(name: str, dtype=None, **overrides) -> Case:
+#: Published experiments as configurations of a case: name -> (case, description, keys).
+#: 2D runs of 3D experiments: compare arrival time, first peak and plateau, not 3D details.
+EXPERIMENTS: dict[str, tuple[str, str, dict[str, Any]]] = {
+    "lobovsky_h300": (
+        "dam_break", "Lobovsky et al. (2014) H = 300 mm: tank 1.61 m, column 0.6 x 0.3 m, "
+        "downstream-wall sensors 1-4 at z = 3, 15, 30, 80 mm (wall_pressure_1..4)",
+        dict(tank_width=1.61, tank_height=0.6, column_width=0.6, column_height=0.3,
+             sensor_heights=(0.003, 0.015, 0.03, 0.08), sensor_size=0.0)),
+    "buchner_2002": (
+        "dam_break", "Buchner (2002): tank 3.22 m, column 1.2 x 0.6 m, right-wall sensors "
+        "P1 at z = 0.160 m and P2 at 0.584 m (wall_pressure_1, _2)",
+        dict(tank_width=3.22, tank_height=1.0, column_width=1.2, column_height=0.6,
+             sensor_heights=(0.16, 0.584), sensor_size=0.0)),
+}
+
+
+def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> Case:
     """Build a case with ``overrides`` of any key in ``case_keys(name)``.
 
     Args:
       name: a key of ``CASES``.
       dtype: floating dtype of the state (default: float64 when jax x64 is enabled, else
         float32). float64 requires ``jax.config.update("jax_enable_x64", True)`` (the CLI does).
+      preset: a key of :data:`EXPERIMENTS` for ``name``'s case (its keys, under ``overrides``).
       overrides: geometry, solver and parameter values, e.g. ``dx=0.02, model="bp", relax=0.2``.
 
     Raises:
-      ConfigError: unknown name or key, a value out of range, or an impossible geometry.
+      ConfigError: unknown name, preset or key, a value out of range, or an impossible geometry.
     """
+    if preset is not None:
+        if preset not in EXPERIMENTS or EXPERIMENTS[preset][0] != name:
+            from .validation import suggest
+
+            mine = [k for k, v in EXPERIMENTS.items() if v[0] == name]
+            raise ConfigError(f"unknown preset {preset!r} for case {name!r}"
+                              f"{suggest(preset, EXPERIMENTS)}; presets: {', '.join(mine) or 'none'}")
+        overrides = {**EXPERIMENTS[preset][2], **overrides}
     spec = _spec(name)
     s = check({**spec.defaults, **overrides}, case_keys(name), f"case {name!r}")
     dtype = jnp.dtype(dtype or jnp.result_type(float))
@@ -383,4 +423,4 @@ from . import flume as _flume  # noqa: E402  (registers the wave-maker cases)
 
 CASES.update(_flume.CASES)
 
-__all__ = ["Case", "CASES", "make_case", "case_keys", "initial_state", "regrow", "NeighborList"]
+__all__ = ["Case", "CASES", "EXPERIMENTS", "make_case", "case_keys", "initial_state", "regrow", "NeighborList"]

@@ -63,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs")
     k.add_argument("--lr", type=float, default=0.05, help="Adam learning rate (logit space)")
     k.add_argument("--iterations", type=int, default=20)
-    k.add_argument("--chunk", type=int, default=50, help="steps per checkpointed chunk")
+    k.add_argument("--chunk", type=int, default=16, help="steps per checkpointed chunk")
     k.add_argument("--out", default="calibration", help="report folder (JSON + figures)")
 
     pl = sub.add_parser("plot", help="figures of a run file")

@@ -295,14 +295,18 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
                   keep_frames, max_growth, info["checkpoint_every"], prior=ck)
 
 
-def rollout(case: Case, params, n_steps: int, *, chunk: int = 50, state=None,
+def rollout(case: Case, params, n_steps: int, *, chunk: int = 16, state=None,
             checkpoint: bool = True) -> dict[str, jax.Array]:
     """Pure, jit-compatible and differentiable rollout of ``n_steps`` steps.
 
     The steps are grouped into chunks of ``chunk`` steps; each chunk is wrapped in
-    ``jax.checkpoint`` so reverse-mode memory grows with the number of chunks, not steps.
-    Neighbour indices and surface flags are discrete and carry no gradient; the pressure solve
-    is differentiated through its adjoint linear solve.
+    ``jax.checkpoint`` so reverse-mode memory is (n_steps / chunk) states plus one chunk's
+    per-step residuals (about 33 MB per step for the dam break at dx = 0.02, ~1,400 particles:
+    a 1,000-step gradient needs ~0.6 GB of XLA buffers at the default chunk = 16; see
+    ``benchmarks/bench_gradient.py``). Forward-only use is unaffected by ``chunk``.
+    Neighbour indices, surface flags and collision triggers are discrete and carry no gradient
+    (``stop_gradient``); the pressure solve is differentiated through its adjoint linear solve
+    (``lax.custom_linear_solve``, CG to the same ``cg_tol``), never by unrolling CG.
 
     Args:
       case: static structure and initial state (``state`` overrides the latter).

@@ -18,15 +18,43 @@ from .state import Kind, ParticleState
 
 @dataclasses.dataclass(frozen=True)
 class ParticlePressure:
-    """Pressure of fixed particles (mean over ``indices``: one particle, or a sensor patch), Pa."""
+    """Pressure of fixed particles, Pa: the mean over ``indices`` (one particle, or a patch),
+    or the ``weights``-weighted sum (a sensor patch averaged over a linear interpolation
+    between wall particles, see :func:`sensor_weights`)."""
 
     name: str
     indices: tuple[int, ...]
     description: str = ""
     units: str = "Pa"
+    weights: tuple[float, ...] = ()
 
     def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
-        return jnp.mean(state.pressure[jnp.asarray(self.indices)])
+        p = state.pressure[jnp.asarray(self.indices)]
+        if self.weights:
+            return jnp.sum(jnp.asarray(self.weights, p.dtype) * p)
+        return jnp.mean(p)
+
+
+def sensor_weights(z_nodes, z_center: float, size: float, samples: int = 33):
+    """Weights of wall particles at heights ``z_nodes`` (m, sorted) that average the linearly
+    interpolated wall pressure over a sensor face ``[z_center - size/2, z_center + size/2]``.
+
+    ``size = 0`` is a point sensor (interpolation between the two nearest particles). Returns
+    (indices into z_nodes, weights summing to 1), nonzero weights only."""
+    import numpy as np
+
+    z_nodes = np.asarray(z_nodes, float)
+    zs = z_center + size * (np.linspace(-0.5, 0.5, samples) if size > 0 else np.zeros(1))
+    zs = np.clip(zs, z_nodes[0], z_nodes[-1])
+    w = np.zeros(len(z_nodes))
+    for z in zs:
+        j = int(np.clip(np.searchsorted(z_nodes, z) - 1, 0, len(z_nodes) - 2))
+        f = (z - z_nodes[j]) / (z_nodes[j + 1] - z_nodes[j])
+        w[j] += 1 - f
+        w[j + 1] += f
+    w /= w.sum()
+    keep = np.nonzero(w > 1e-12)[0]
+    return keep, w[keep]
 
 
 def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig) -> jax.Array:

@@ -1,0 +1,312 @@
+"""The study's pressure-oscillation comparison (its Fig. 1-2), BP vs IP1 vs IP2, and the same
+models against real wall-pressure data (Lobovsky et al. 2014, Buchner 2002).
+
+    python benchmarks/pressure_oscillation.py                   # dx = 0.01 (the study), ~20 min
+    python benchmarks/pressure_oscillation.py --dx 0.02 --quick # CI-size
+
+Writes ``<out>/pressure_oscillation.json`` (every number of the tables) and figures:
+fig1_snapshots.png, fig2_wall_pressure.png, hydrostatic.png, lobovsky.png, buchner.png,
+coefficient_grid.png. The tables are printed as Markdown.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import jaxmps  # noqa: E402
+from jaxmps import analysis  # noqa: E402
+from jaxmps.calibration import load_reference  # noqa: E402
+from jaxmps.ensemble import ensemble, grid  # noqa: E402
+from jaxmps.state import Kind, Surface  # noqa: E402
+
+MODELS = ("bp", "ip1", "ip2")
+REF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "reference")
+RHO, G = 1000.0, 9.81
+
+
+def study_dam_break(dx, t_end, every):
+    """Dam break of the study: snapshots, the z = 0.02 m wall probe, the table's numbers."""
+    rows, runs = {}, {}
+    for m in MODELS:
+        case = jaxmps.make_case("dam_break", dx=dx, model=m)
+        t0 = time.perf_counter()
+        run = jaxmps.simulate(case, t_end=t_end, every=every, keep_frames=True)
+        wall = time.perf_counter() - t0
+        t, p = run.probes["wall_pressure"]
+        fr = run.frames
+        flagged = misflag = 0
+        neg = tot = 0
+        for k in range(len(fr["time"])):
+            fluid = fr["active"][k] & (run.kind == Kind.FLUID)
+            flagged += int(np.sum(fluid & (fr["surface"][k] == Surface.SURFACE)))
+            misflag += analysis.misflagged_surface(fr["position"][k], run.kind, fr["active"][k],
+                                                   fr["surface"][k], dx)
+            neg += int(np.sum(fr["pressure"][k][fluid] < 0))
+            tot += int(np.sum(fluid))
+        rows[m] = {
+            "roughness_impact_plateau_Pa": analysis.roughness(t, p, 0.25, t_end, 0.05),
+            "roughness_plateau_Pa": analysis.roughness(t, p, 0.5, t_end, 0.05),
+            "peak_Pa": float(np.max(p)),
+            "misflagged_interior": misflag, "flagged_surface": flagged,
+            "frames": len(fr["time"]),
+            "negative_pressure_share": neg / max(tot, 1),
+            "cg_iterations_mean": float(np.mean(run.diagnostics["cg_iterations"])),
+            "ms_per_step": run.summary["ms_per_step"], "wall_s": wall,
+            "particles": sum(run.summary["particles"].values()),
+        }
+        runs[m] = run
+        print(f"  dam break {m}: {rows[m]['roughness_impact_plateau_Pa']:.0f} Pa roughness, "
+              f"{rows[m]['ms_per_step']:.1f} ms/step", flush=True)
+    bp = rows["bp"]["roughness_impact_plateau_Pa"]
+    for m in MODELS:
+        rows[m]["roughness_vs_bp"] = rows[m]["roughness_impact_plateau_Pa"] / bp
+        rows[m]["cost_vs_bp"] = rows[m]["ms_per_step"] / rows["bp"]["ms_per_step"]
+    return rows, runs
+
+
+def hydrostatic(dx, t_end):
+    rows = {}
+    for m in MODELS:
+        case = jaxmps.make_case("hydrostatic", dx=dx, model=m)
+        run = jaxmps.simulate(case, t_end=t_end, every=10**6)
+        t, p = run.probes["bottom_pressure"]
+        sel = t >= t_end / 2
+        h = case.settings["depth"]
+        rows[m] = {"mean_over_rho_g_H": float(np.mean(p[sel]) / (RHO * G * h)),
+                   "mean_over_rho_g_(H+l0/2)": float(np.mean(p[sel]) / (RHO * G * (h + dx / 2))),
+                   "std_over_rho_g_H": float(np.std(p[sel]) / (RHO * G * h)),
+                   "t": t, "p": p, "H": h}
+        print(f"  hydrostatic {m}: mean {rows[m]['mean_over_rho_g_H']:.4f} rho g H, "
+              f"std {100 * rows[m]['std_over_rho_g_H']:.1f} %", flush=True)
+    return rows
+
+
+#: sensors compared: (probe, reference file, plateau window in t*)
+LOBOVSKY = [("wall_pressure_1", "lobovsky_2014_h300_p1.csv"),
+            ("wall_pressure_3", "lobovsky_2014_h300_p3.csv"),
+            ("wall_pressure_4", "lobovsky_2014_h300_p4.csv")]
+BUCHNER = [("wall_pressure_1", "buchner_2002_pressure_p1_trixi.csv")]
+FEATURES = dict(threshold=0.1, peak_window=0.6, plateau=(4.0, 5.5), noise_window=0.2)
+
+
+def experiment(preset, sensors, dx, t_star_end, models=MODELS, params=None):
+    """Run a preset with each model; features of model and data on t*, p* axes."""
+    rows, traces = {}, {}
+    for m in models:
+        case = jaxmps.make_case("dam_break", preset=preset, dx=dx, model=m)
+        H = case.settings["column_height"]
+        ts = math.sqrt(H / G)
+        run = jaxmps.simulate(case, t_end=t_star_end * ts, every=10**6,
+                              params=None if params is None else case.params.replace(**params))
+        rows[m], traces[m] = {}, {}
+        for probe, fname in sensors:
+            t, p = run.probes[probe]
+            ref = load_reference(os.path.join(REF, fname), H=H)
+            fm = analysis.trace_features(t / ts, p / (RHO * G * H), **FEATURES)
+            fr = analysis.trace_features(ref.time / ts, ref.value / (RHO * G * H), **FEATURES)
+            # error of the 0.05 t*-smoothed trace against the data over t* in [2, end]
+            tt = ref.time / ts
+            sel = (tt >= 2.0) & (tt <= t_star_end)
+            ps = analysis.moving_average(t / ts, p / (RHO * G * H), 0.05)
+            rms = float(np.sqrt(np.mean((np.interp(tt[sel], t / ts, ps)
+                                         - ref.value[sel] / (RHO * G * H)) ** 2)))
+            rows[m][probe] = {"model": fm, "data": fr, "rms_p_star": rms, "file": fname,
+                              "arrival_error_t_star": fm["arrival"] - fr["arrival"],
+                              "peak_ratio": fm["peak"] / fr["peak"],
+                              "plateau_ratio": fm["plateau"] / fr["plateau"]}
+            traces[m][probe] = (t / ts, p / (RHO * G * H), tt, ref.value / (RHO * G * H))
+        print(f"  {preset} {m}: rms p* " + ", ".join(
+            f"{k} {v['rms_p_star']:.3f}" for k, v in rows[m].items()), flush=True)
+    return rows, traces
+
+
+def coefficient_grid(dx, t_end, n_lob):
+    """Roughness of the study's dam break and the Lobovsky error over a0 (IP1) and gamma (IP2),
+    each as one vmapped ensemble."""
+    out = {}
+    for model, name, values in (("ip1", "a0", [0.03, 0.096, 0.3]),
+                                ("ip2", "gamma", [0.003, 0.01, 0.03])):
+        case = jaxmps.make_case("dam_break", dx=dx, model=model)
+        n = int(round(t_end / case.dt))
+        batch, coords = grid(case.params, **{name: values})
+        tr = ensemble(case, batch, n)
+        t = np.asarray(tr["time"][0])
+        rough = [analysis.roughness(t, np.asarray(tr["wall_pressure"][k]), 0.25, t_end)
+                 for k in range(len(values))]
+        ok = [int(np.asarray(tr["status"][k])[-1]) == 0 for k in range(len(values))]
+        lob = jaxmps.make_case("dam_break", preset="lobovsky_h300", dx=dx, model=model)
+        H = lob.settings["column_height"]
+        ts = math.sqrt(H / G)
+        m = int(round(n_lob * ts / lob.dt))
+        batch, _ = grid(lob.params, **{name: values})
+        trl = ensemble(lob, batch, m)
+        ref = load_reference(os.path.join(REF, LOBOVSKY[0][1]), H=H)
+        tt = ref.time / ts
+        sel = (tt >= 2.0) & (tt <= n_lob)
+        tl = np.asarray(trl["time"][0]) / ts
+        errs = []
+        for k in range(len(values)):
+            ps = analysis.moving_average(tl, np.asarray(trl["wall_pressure_1"][k]) / (RHO * G * H), 0.05)
+            errs.append(float(np.sqrt(np.mean((np.interp(tt[sel], tl, ps)
+                                               - ref.value[sel] / (RHO * G * H)) ** 2))))
+        out[model] = {"name": name, "values": values, "roughness_Pa": rough,
+                      "lobovsky_p1_rms_p_star": errs, "ok": ok}
+        print(f"  grid {model} {name}: roughness {np.round(rough, 0)}  Lobovsky p1 rms "
+              f"{np.round(errs, 3)}", flush=True)
+    return out
+
+
+def figures(out, study_runs, hydro, lob_traces, buch_traces, grid_rows, dx):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from jaxmps.plots import snapshot
+
+    paths = []
+    times = (0.2, 0.4, 0.6)
+    fig, axes = plt.subplots(len(MODELS), len(times), figsize=(12, 10), squeeze=False)
+    vmax = max(float(np.percentile(r.frames["pressure"][:, r.kind == Kind.FLUID], 99))
+               for r in study_runs.values())
+    for i, m in enumerate(MODELS):
+        run = study_runs[m]
+        for j, tq in enumerate(times):
+            k = int(np.argmin(np.abs(run.frames["time"] - tq)))
+            sc = snapshot(run, k, ax=axes[i, j], vmax=vmax)
+            axes[i, j].set_title(f"{m.upper()}  t = {run.frames['time'][k]:.2f} s", fontsize=9)
+            axes[i, j].set_aspect("equal")
+    fig.colorbar(sc, ax=axes, shrink=0.6, label="p (Pa)")
+    paths.append(os.path.join(out, "fig1_snapshots.png"))
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for m in MODELS:
+        t, p = study_runs[m].probes["wall_pressure"]
+        ax.plot(t, p, lw=0.7, label=m.upper())
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("p at the right wall, z = 0.02 m (Pa)")
+    ax.set_title(f"dam break of the study, dx = {dx:g} m")
+    ax.legend()
+    paths.append(os.path.join(out, "fig2_wall_pressure.png"))
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for m in MODELS:
+        r = hydro[m]
+        ax.plot(r["t"], r["p"] / (RHO * G * r["H"]), lw=0.7, label=m.upper())
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_ylim(0, 2)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("bottom pressure / rho g H")
+    ax.legend()
+    paths.append(os.path.join(out, "hydrostatic.png"))
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    for name, tr in (("lobovsky", lob_traces), ("buchner", buch_traces)):
+        probes = list(next(iter(tr.values())))
+        fig, axes = plt.subplots(len(probes), 1, figsize=(8, 2.8 * len(probes)), squeeze=False)
+        for i, pr in enumerate(probes):
+            ax = axes[i, 0]
+            for m in tr:
+                tm, pm, tt, pd = tr[m][pr]
+                ax.plot(tm, analysis.moving_average(tm, pm, 0.05), lw=0.8, label=m.upper())
+            ax.plot(tt, pd, "k.", ms=3, label="experiment")
+            ax.set_ylabel(f"p*  {pr}")
+            ax.set_xlim(1.5, tm[-1])
+            ax.legend(fontsize=7)
+        axes[-1, 0].set_xlabel("t* = t sqrt(g/H)")
+        fig.suptitle(f"{name}: 2D MPS (dx = {dx:g} m, smoothed over 0.05 t*) vs 3D experiment")
+        paths.append(os.path.join(out, f"{name}.png"))
+        fig.tight_layout()
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+
+    if grid_rows:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+        for ax, (m, r) in zip(axes, grid_rows.items()):
+            ax.plot(r["values"], r["roughness_Pa"], "o-", label="roughness (Pa)")
+            ax2 = ax.twinx()
+            ax2.plot(r["values"], r["lobovsky_p1_rms_p_star"], "s--", color="C1",
+                     label="Lobovsky p1 rms (p*)")
+            ax.set_xscale("log")
+            ax.set_xlabel(f"{m.upper()} {r['name']}")
+            ax.set_ylabel("roughness (Pa)")
+            ax2.set_ylabel("rms error (p*)", color="C1")
+        fig.tight_layout()
+        paths.append(os.path.join(out, "coefficient_grid.png"))
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
+
+
+def markdown(res) -> str:
+    lines = ["| model | roughness (Pa) | × BP | misflagged interior | negative p share | CG it/step | ms/step | × BP |",
+             "|---|---|---|---|---|---|---|---|"]
+    for m, r in res["dam_break"].items():
+        lines.append(f"| {m.upper()} | {r['roughness_impact_plateau_Pa']:.0f} | {r['roughness_vs_bp']:.2f} "
+                     f"| {r['misflagged_interior']} of {r['flagged_surface']} | {100 * r['negative_pressure_share']:.2f} % "
+                     f"| {r['cg_iterations_mean']:.0f} | {r['ms_per_step']:.1f} | {r['cost_vs_bp']:.2f} |")
+    lines += ["", "| model | hydrostatic mean / rho g H | std / rho g H |", "|---|---|---|"]
+    for m, r in res["hydrostatic"].items():
+        lines.append(f"| {m.upper()} | {r['mean_over_rho_g_H']:.4f} | {100 * r['std_over_rho_g_H']:.1f} % |")
+    for name in ("lobovsky", "buchner"):
+        lines += ["", f"| {name} | sensor | arrival t* (model / data) | first peak p* | plateau p* | plateau noise p* | rms p* |",
+                  "|---|---|---|---|---|---|---|"]
+        for m, rows in res[name].items():
+            for pr, r in rows.items():
+                a, b = r["model"], r["data"]
+                lines.append(f"| {m.upper()} | {pr} | {a['arrival']:.2f} / {b['arrival']:.2f} | "
+                             f"{a['peak']:.2f} / {b['peak']:.2f} | {a['plateau']:.2f} / {b['plateau']:.2f} | "
+                             f"{a['noise']:.3f} / {b['noise']:.3f} | {r['rms_p_star']:.3f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--buchner-dx", type=float, default=0.02)
+    ap.add_argument("--t-end", type=float, default=1.0, help="study dam break, s")
+    ap.add_argument("--t-star", type=float, default=7.0, help="experiments, t* = t sqrt(g/H)")
+    ap.add_argument("--quick", action="store_true", help="short times, no coefficient grid")
+    ap.add_argument("--no-grid", action="store_true")
+    ap.add_argument("--out", default="benchmarks/results/pressure_oscillation")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.t_end, a.t_star, a.no_grid = 0.6, 4.5, True
+    os.makedirs(a.out, exist_ok=True)
+    res = {"dx": a.dx, "buchner_dx": a.buchner_dx, "t_end": a.t_end, "t_star": a.t_star,
+           "jax": jax.__version__, "device": str(jax.devices()[0])}
+    every = max(1, int(round(0.05 / jaxmps.make_case("dam_break", dx=a.dx).dt)))
+    res["dam_break"], study_runs = study_dam_break(a.dx, a.t_end, every)
+    hydro = hydrostatic(0.02, 2.0)
+    res["hydrostatic"] = {m: {k: v for k, v in r.items() if k not in ("t", "p")} for m, r in hydro.items()}
+    res["lobovsky"], lob_tr = experiment("lobovsky_h300", LOBOVSKY, a.dx, a.t_star)
+    res["buchner"], buch_tr = experiment("buchner_2002", BUCHNER, a.buchner_dx, a.t_star)
+    res["grid"] = {} if a.no_grid else coefficient_grid(0.02, a.t_end, a.t_star)
+    paths = figures(a.out, study_runs, hydro, lob_tr, buch_tr, res["grid"], a.dx)
+    with open(os.path.join(a.out, "pressure_oscillation.json"), "w") as f:
+        json.dump(res, f, indent=1, default=float)
+    print(markdown(res))
+    for p in paths:
+        print("figure", p)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""Post-processing measures for comparing pressure models and experiments (host-side NumPy).
+
+- :func:`roughness`: the pressure-oscillation measure of the comparison study: standard deviation
+  of a trace about its centred moving average (0.05 s by default) inside a time window, Pa.
+- :func:`trace_features`: arrival time, first peak, plateau level and plateau noise of a wall
+  pressure trace, for comparisons with experiments (``../shared/reference``: judge impact peaks
+  loosely, repeated experiments scatter by tens of percent).
+- :func:`covered` / :func:`misflagged_surface`: a geometric interior test independent of any
+  pressure model's surface rule, to count interior fluid particles wrongly flagged as surface.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .state import Kind, Surface
+
+
+def moving_average(t: np.ndarray, v: np.ndarray, window: float) -> np.ndarray:
+    """Centred moving average of ``v`` over ``window`` seconds on a uniform grid ``t`` (s);
+    the window shrinks at the ends so that a constant stays constant."""
+    t, v = np.asarray(t, float), np.asarray(v, float)
+    if len(t) < 2 or window <= 0:
+        return v.copy()
+    n = max(1, int(round(window / (t[1] - t[0]))))
+    k = np.ones(n)
+    return np.convolve(v, k, mode="same") / np.convolve(np.ones_like(v), k, mode="same")
+
+
+def roughness(t: np.ndarray, v: np.ndarray, t0: float, t1: float, window: float = 0.05) -> float:
+    """Standard deviation of ``v - moving_average(v, window)`` over ``t0 <= t <= t1`` (units of v)."""
+    t, v = np.asarray(t, float), np.asarray(v, float)
+    m = (t >= t0) & (t <= t1)
+    if m.sum() < 2:
+        raise ValueError(f"roughness window [{t0:g}, {t1:g}] s holds fewer than 2 samples")
+    return float(np.std((v - moving_average(t, v, window))[m]))
+
+
+def trace_features(t: np.ndarray, v: np.ndarray, *, threshold: float, peak_window: float,
+                   plateau: tuple[float, float], noise_window: float) -> dict[str, float]:
+    """Features of an impact pressure trace (same units in and out).
+
+    Args:
+      t, v: (T,) times (s or t*) and values (Pa or p*), any sampling (sorted by time).
+      threshold: the arrival is the first crossing of this value (linear interpolation).
+      peak_window: the first peak is the maximum within ``[arrival, arrival + peak_window]``.
+      plateau: (start, end) of the quasi-static plateau; its level is the mean there.
+      noise_window: moving-average width for the plateau noise (std about the average; on an
+        irregular grid the trace is first resampled to 1/20 of the window).
+
+    Returns:
+      dict: arrival, peak, peak_time, plateau, noise (nan where undefined).
+    """
+    t, v = np.asarray(t, float), np.asarray(v, float)
+    above = np.nonzero(v >= threshold)[0]
+    out = dict(arrival=np.nan, peak=np.nan, peak_time=np.nan, plateau=np.nan, noise=np.nan)
+    if len(above):
+        i = above[0]
+        out["arrival"] = float(t[i] if i == 0 else t[i - 1] + (threshold - v[i - 1])
+                               / (v[i] - v[i - 1]) * (t[i] - t[i - 1]))
+        m = (t >= out["arrival"]) & (t <= out["arrival"] + peak_window)
+        if m.any():
+            j = np.argmax(np.where(m, v, -np.inf))
+            out["peak"], out["peak_time"] = float(v[j]), float(t[j])
+    m = (t >= plateau[0]) & (t <= plateau[1])
+    if m.sum() >= 2:
+        out["plateau"] = float(np.mean(v[m]))
+        tg = np.arange(plateau[0], plateau[1], noise_window / 20)
+        vg = np.interp(tg, t, v)
+        out["noise"] = float(np.std(vg - moving_average(tg, vg, noise_window)))
+    return out
+
+
+def covered(position: np.ndarray, active: np.ndarray, l0: float, radius: float = 2.1,
+            sectors: int = 8, chunk: int = 1024) -> np.ndarray:
+    """(N,) bool: every one of ``sectors`` equal angular sectors around the particle holds at
+    least one other active particle (any kind) within ``radius`` l0.
+
+    A particle of a full lattice is covered (neighbours every 45 degrees within 2.1 l0); one at
+    a free surface, a splash droplet or the tip of a jet is not. This is a geometric test, the
+    same for every pressure model, used to audit their surface flags."""
+    x = np.asarray(position, float)
+    act = np.asarray(active, bool)
+    n = len(x)
+    out = np.zeros(n, bool)
+    xa = x[act]
+    r2 = (radius * l0) ** 2
+    for s in range(0, n, chunk):
+        sl = slice(s, min(n, s + chunk))
+        d = xa[None, :, :] - x[sl, None, :]
+        dist2 = np.sum(d * d, axis=-1)
+        near = (dist2 < r2) & (dist2 > 1e-12 * l0 * l0)
+        ang = np.arctan2(d[..., 1], d[..., 0])
+        sec = np.floor((ang + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
+        hit = np.zeros((sl.stop - sl.start, sectors), bool)
+        rows, cols = np.nonzero(near)
+        hit[rows, sec[rows, cols]] = True
+        out[sl] = hit.all(axis=1)
+    return out & act
+
+
+def misflagged_surface(position, kind, active, surface, l0: float) -> int:
+    """Number of fluid particles that a model flagged as free surface although they are
+    :func:`covered` (interior by the geometric test)."""
+    fluid = np.asarray(active, bool) & (np.asarray(kind) == Kind.FLUID)
+    flagged = fluid & (np.asarray(surface) == Surface.SURFACE)
+    if not flagged.any():
+        return 0
+    return int(np.sum(flagged & covered(position, active, l0)))
+
+
+__all__ = ["covered", "misflagged_surface", "moving_average", "roughness", "trace_features"]

@@ -90,7 +90,9 @@ def covered(position: np.ndarray, active: np.ndarray, l0: float, radius: float =
         dist2 = np.sum(d * d, axis=-1)
         near = (dist2 < r2) & (dist2 > 1e-12 * l0 * l0)
         ang = np.arctan2(d[..., 1], d[..., 0])
-        sec = np.floor((ang + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
+        # sectors centred on the lattice directions (0, 45, 90 ... degrees), so that lattice
+        # neighbours never sit on a sector boundary
+        sec = np.floor((ang + np.pi + np.pi / sectors) / (2 * np.pi) * sectors).astype(int) % sectors
         hit = np.zeros((sl.stop - sl.start, sectors), bool)
         rows, cols = np.nonzero(near)
         hit[rows, sec[rows, cols]] = True

@@ -286,8 +286,9 @@ class CalibrationResult:
       loss_initial, loss_best: losses at the start and at ``best``.
       history: one dict per iteration: ``loss``, ``grad_norm`` (w.r.t. the unconstrained
         variables) and the coefficient values at which the loss was evaluated.
-      times: (T,) s of the model traces; trace_initial, trace_best: (T,) probe values.
-      reference: the reference on ``times`` (NaN outside the fit window).
+      times: (T,) s of the model traces; trace_initial, trace_best: probe -> (T,) values.
+      reference: probe -> the reference on ``times`` (NaN outside the fit window).
+      probes: the fitted probes.
       params: the full ``Params`` at ``best`` (ready for ``simulate``).
       wall_s: seconds spent; compile_s: the first evaluation (compilation included).
     """
@@ -300,11 +301,11 @@ class CalibrationResult:
     loss_best: float
     history: list[dict]
     times: np.ndarray
-    trace_initial: np.ndarray
-    trace_best: np.ndarray
-    reference: np.ndarray
+    trace_initial: dict
+    trace_best: dict
+    reference: dict
     params: Params
-    probe: str
+    probes: tuple[str, ...]
     wall_s: float
     compile_s: float
     settings: dict = dataclasses.field(default_factory=dict)
@@ -313,7 +314,7 @@ class CalibrationResult:
         return {"fit": list(self.fit), "initial": self.initial, "best": self.best,
                 "last": self.fitted, "loss_initial": self.loss_initial,
                 "loss_best": self.loss_best, "iterations": len(self.history),
-                "history": self.history, "probe": self.probe, "wall_s": self.wall_s,
+                "history": self.history, "probes": list(self.probes), "wall_s": self.wall_s,
                 "compile_s": self.compile_s, "settings": self.settings}
 
 
@@ -325,30 +326,45 @@ def _constrain(z, fit, bounds, base):
     return {k: bounds[k].forward(z[k]).astype(getattr(base, k).dtype) for k in fit}
 
 
-def objective(case, loss: TraceLoss, fit: Sequence[str], bounds: dict[str, Bounds],
+def _as_losses(loss) -> tuple[TraceLoss, ...]:
+    losses = (loss,) if isinstance(loss, TraceLoss) else tuple(loss)
+    if not losses:
+        raise CalibrationError("no reference trace to fit")
+    return losses
+
+
+def _total(traces, losses, widths, data):
+    """Mean of the misfits of every (probe, reference) pair."""
+    return sum(misfit(traces[ls.probe], w, d) for ls, w, d in zip(losses, widths, data)) / len(losses)
+
+
+def objective(case, loss, fit: Sequence[str], bounds: dict[str, Bounds],
               n_steps: int, *, chunk: int = 16, base: Params | None = None):
     """``(f, times)``: ``f(z) -> (loss, traces)`` is the loss of a rollout at unconstrained
-    variables ``z`` (dict name -> 0-d array), differentiable; ``base`` supplies the other
-    coefficients; ``times`` (n_steps,) s are the rollout's sample times."""
+    variables ``z`` (dict name -> 0-d array), differentiable; ``loss`` is a :class:`TraceLoss`
+    or a sequence of them (averaged); ``base`` supplies the other coefficients; ``times``
+    (n_steps,) s are the rollout's sample times."""
     from .driver import rollout
 
+    losses = _as_losses(loss)
     base = case.params if base is None else base
     times = float(case.state.time) + float(base.dt) * np.arange(1, n_steps + 1)
-    width, data = loss.arrays(times, float(base.dt))
+    widths, data = zip(*(ls.arrays(times, float(base.dt)) for ls in losses))
 
     def f(z):
         traces = rollout(case, base.replace(**_constrain(z, fit, bounds, base)), n_steps,
                          chunk=chunk)
-        return misfit(traces[loss.probe], width, data), traces
+        return _total(traces, losses, widths, data), traces
 
     return f, times
 
 
 @functools.lru_cache(maxsize=16)
-def _iteration(cfg, model, probes, probe, fit, bounds, n_steps, chunk, width, optimizer):
+def _iteration(cfg, model, probes, targets, fit, bounds, n_steps, chunk, widths, optimizer):
     """One compiled optimiser iteration, cached on everything static, so that repeated
     calibrations (other references, start values, coefficients not fitted) reuse it.
-    ``optimizer`` is an optax transformation, or None for L-BFGS."""
+    ``targets``: the fitted probe names; ``optimizer``: an optax transformation, or None for
+    L-BFGS."""
     import optax
 
     from .cases import Case
@@ -362,7 +378,8 @@ def _iteration(cfg, model, probes, probe, fit, bounds, n_steps, chunk, width, op
                     settings={}, t_end=0.0)
         traces = rollout(stub, base.replace(**_constrain(z, fit, bnd, base)), n_steps,
                          chunk=chunk)
-        return misfit(traces[probe], width, data), traces
+        total = sum(misfit(traces[p], w, d) for p, w, d in zip(targets, widths, data))
+        return total / len(targets), traces
 
     def step(z, opt_state, state, base, data):
         # value, gradient and the update; L-BFGS evaluates further rollouts in its line search
@@ -375,16 +392,16 @@ def _iteration(cfg, model, probes, probe, fit, bounds, n_steps, chunk, width, op
     return opt, jax.jit(step)
 
 
-def calibrate(case, loss: TraceLoss, fit: Sequence[str], n_steps: int, *,
+def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
               start: dict[str, float] | None = None,
               bounds: dict[str, tuple[float, float]] | None = None,
               optimizer=None, iterations: int = 40, chunk: int = 16, tol: float = 0.0,
               progress: bool = True, stream=None) -> CalibrationResult:
-    """Fit the coefficients ``fit`` of ``case`` so that its probe matches the reference.
+    """Fit the coefficients ``fit`` of ``case`` so that its probes match the references.
 
     Args:
       case: the case (its ``params`` supply every coefficient that is not fitted).
-      loss: the misfit (:class:`TraceLoss`).
+      loss: a :class:`TraceLoss`, or a sequence of them (e.g. several sensors; averaged).
       fit: coefficient names, e.g. ``("a0", "a1")``.
       n_steps: rollout length (static); covers the fit window.
       start: start values (default: the case's).
@@ -400,29 +417,34 @@ def calibrate(case, loss: TraceLoss, fit: Sequence[str], n_steps: int, *,
       calibration with the same case structure, fitted names, bounds, length and optimiser.
 
     Raises:
-      CalibrationError: the rollout fails at the start (status bits set: its cause is named).
+      CalibrationError: unknown probe, or the rollout fails at the start (its cause named).
     """
     from .state import describe_status
 
+    losses = _as_losses(loss)
     fit = tuple(fit)
     bnd = make_bounds(fit, bounds)
     names = [p.name for p in case.probes]
-    if loss.probe not in names:
-        raise CalibrationError(f"case {case.name!r} has no probe {loss.probe!r}; probes: "
-                               f"{', '.join(names)}")
+    for ls in losses:
+        if ls.probe not in names:
+            raise CalibrationError(f"case {case.name!r} has no probe {ls.probe!r}; probes: "
+                                   f"{', '.join(names)}")
+    targets = tuple(ls.probe for ls in losses)
     base = case.params.replace(**(start or {}))
     z = _unconstrain(fit, bnd, base)
     times = float(case.state.time) + float(base.dt) * np.arange(1, n_steps + 1)
-    width, data = loss.arrays(times, float(base.dt))
-    opt, step_fn = _iteration(case.cfg, case.model, case.probes, loss.probe, fit,
-                              tuple(sorted(bnd.items())), n_steps, chunk, width, optimizer)
-    step = lambda z, o: step_fn(z, o, case.state, base, data)  # noqa: E731
+    widths, data = zip(*(ls.arrays(times, float(base.dt)) for ls in losses))
+    opt, step_fn = _iteration(case.cfg, case.model, case.probes, targets, fit,
+                              tuple(sorted(bnd.items())), n_steps, chunk, tuple(widths),
+                              optimizer)
+    step = lambda z, o: step_fn(z, o, case.state, base, tuple(data))  # noqa: E731
     # strip weak types from the initial optimiser state (optax's line-search info starts
     # weakly typed), else the second iteration would compile the step a second time
     opt_state = jax.tree_util.tree_map(
         lambda a: jax.lax.convert_element_type(a, jnp.asarray(a).dtype), opt.init(z))
     stream = stream or sys.stderr
     values = lambda zz: {k: float(bnd[k].forward(zz[k])) for k in fit}  # noqa: E731
+    pick = lambda tr: {p: np.asarray(tr[p]) for p in targets}  # noqa: E731
 
     history, best, trace0, trace_best = [], None, None, None
     t0 = _time.perf_counter()
@@ -443,10 +465,10 @@ def calibrate(case, loss: TraceLoss, fit: Sequence[str], n_steps: int, *,
         gnorm = float(np.sqrt(sum(float(jnp.sum(v**2)) for v in g.values())))
         history.append({"loss": val, "grad_norm": gnorm, **values(z)})
         if trace0 is None:
-            trace0 = np.asarray(traces[loss.probe])
+            trace0 = pick(traces)
         if best is None or val < best[0]:
             best = (val, dict(z))
-            trace_best = np.asarray(traces[loss.probe])
+            trace_best = pick(traces)
         if progress:
             frac = (it + 1) / iterations
             bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
@@ -458,17 +480,21 @@ def calibrate(case, loss: TraceLoss, fit: Sequence[str], n_steps: int, *,
         z, opt_state = z_next, opt_state_next
     if progress:
         stream.write("\n")
-    ref, mask = loss.grid(times)
+    refs = {}
+    for ls in losses:
+        ref, mask = ls.grid(times)
+        refs[ls.probe] = np.where(mask, ref, np.nan)
     best_values = values(best[1])
     return CalibrationResult(
         fit=fit, initial={k: history[0][k] for k in fit}, fitted=values(z),
         best=best_values, loss_initial=history[0]["loss"], loss_best=best[0], history=history,
-        times=times, trace_initial=trace0, trace_best=trace_best,
-        reference=np.where(mask, ref, np.nan), params=base.replace(**best_values),
-        probe=loss.probe, wall_s=_time.perf_counter() - t0, compile_s=compile_s,
+        times=times, trace_initial=trace0, trace_best=trace_best, reference=refs,
+        params=base.replace(**best_values), probes=targets,
+        wall_s=_time.perf_counter() - t0, compile_s=compile_s,
         settings={"case": case.name, "model": case.cfg.model, "dx": case.cfg.l0,
-                  "n_steps": n_steps, "reference": loss.reference.name, "shift": loss.shift,
-                  "window": loss.window, "t_min": loss.t_min, "t_max": loss.t_max,
+                  "n_steps": n_steps, "references": [ls.reference.name for ls in losses],
+                  "shift": [ls.shift for ls in losses], "window": [ls.window for ls in losses],
+                  "t_min": [ls.t_min for ls in losses], "t_max": [ls.t_max for ls in losses],
                   "bounds": {k: [b.lo, b.hi] for k, b in bnd.items()}})
 
 
@@ -495,15 +521,17 @@ def report(result: CalibrationResult, out: str, *, scale: float | None = None,
     fig.savefig(paths[1], dpi=120)
     plt.close(fig)
     ps, ts = scale or 1.0, time_scale or 1.0
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(result.times / ts, result.reference / ps, "k-", lw=2, label="reference")
-    ax.plot(result.times / ts, result.trace_initial / ps, lw=0.8, alpha=0.7,
-            label="start " + " ".join(f"{k}={v:.4g}" for k, v in result.initial.items()))
-    ax.plot(result.times / ts, result.trace_best / ps, lw=0.8,
-            label="fitted " + " ".join(f"{k}={v:.4g}" for k, v in result.best.items()))
-    ax.set_xlabel("t*" if time_scale else "t (s)")
-    ax.set_ylabel(("p*" if scale else "p (Pa)") + f"  [{result.probe}]")
-    ax.legend(fontsize=7)
+    n = len(result.probes)
+    fig, axes = plt.subplots(n, 1, figsize=(7, 3.0 * n), squeeze=False)
+    for ax, pr in zip(axes[:, 0], result.probes):
+        ax.plot(result.times / ts, result.reference[pr] / ps, "k-", lw=2, label="reference")
+        ax.plot(result.times / ts, result.trace_initial[pr] / ps, lw=0.8, alpha=0.7,
+                label="start " + " ".join(f"{k}={v:.4g}" for k, v in result.initial.items()))
+        ax.plot(result.times / ts, result.trace_best[pr] / ps, lw=0.8,
+                label="fitted " + " ".join(f"{k}={v:.4g}" for k, v in result.best.items()))
+        ax.set_ylabel(("p*" if scale else "p (Pa)") + f"  [{pr}]")
+        ax.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("t*" if time_scale else "t (s)")
     fig.tight_layout()
     fig.savefig(paths[2], dpi=120)
     plt.close(fig)

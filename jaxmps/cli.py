@@ -42,9 +42,11 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("case")
     _case_options(k)
     k.add_argument("--fit", required=True, help="comma-separated coefficients, e.g. a0,a1 or gamma,c")
-    k.add_argument("--reference", required=True, metavar="SRC",
-                   help="CSV with t_star,p_star (needs --H) or t,p columns; or RUN.h5:PROBE")
-    k.add_argument("--probe", help="probe of the case to fit (default: the case's first probe)")
+    k.add_argument("--reference", required=True, metavar="SRC[,SRC]",
+                   help="CSV with t_star,p_star (needs --H) or t,p columns; or RUN.h5:PROBE; "
+                        "comma-separated, one per --probe")
+    k.add_argument("--probe", help="probe(s) of the case to fit, comma-separated (default: the "
+                                   "case's first probe)")
     k.add_argument("--H", type=float, help="column height of the non-dimensional reference, m "
                                            "(default: the case's column_height or depth)")
     k.add_argument("--t-end", type=float, help="rollout length, s (default: end of the reference)")
@@ -74,6 +76,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _case_options(p) -> None:
+    p.add_argument("--preset", help="a published experiment as a configuration of the case "
+                                    "(dam_break: lobovsky_h300, buchner_2002)")
     p.add_argument("--model", help="pressure model: bp (default), ip1, ip2")
     p.add_argument("--dx", type=str, help="particle spacing, m")
     p.add_argument("--dt", type=str, help="time step, s")
@@ -131,6 +135,10 @@ def _cmd_cases(args) -> int:
         return 0
     for name, spec in CASES.items():
         print(f"{name:14s} {spec.description}")
+    from .cases import EXPERIMENTS
+
+    for name, (case, desc, _) in EXPERIMENTS.items():
+        print(f"  --preset {name:14s} ({case}) {desc}")
     return 0
 
 
@@ -153,7 +161,7 @@ def _cmd_run(args) -> int:
             t_end = Key(1.0, lo=0.0, hi=1e6, open_lo=True, units="s").parse("t_end", args.t_end)
         if args.every is not None and args.every < 1:
             raise ConfigError(f"--every={args.every} must be a positive number of steps")
-        case = make_case(args.case, **overrides)
+        case = make_case(args.case, preset=args.preset, **overrides)
     except ConfigError as e:
         return _fail(str(e), USAGE_EXIT)
     out = args.out or f"{args.case}.h5"
@@ -230,7 +238,7 @@ def _cmd_calibrate(args) -> int:
     from .validation import ConfigError
 
     try:
-        case = make_case(args.case, **_overrides(args))
+        case = make_case(args.case, preset=args.preset, **_overrides(args))
         fit = tuple(filter(None, (f.strip() for f in args.fit.split(","))))
         start = {k: float(v) for k, v in _pairs(args.start, "start").items()}
         bounds = {}
@@ -242,13 +250,19 @@ def _cmd_calibrate(args) -> int:
         if unknown:
             raise ConfigError(f"--start names {sorted(unknown)}, which are not in --fit {args.fit}")
         probes = [p.name for p in case.probes]
-        probe = args.probe or probes[0]
-        if probe not in probes:
-            raise ConfigError(f"case {case.name!r} has no probe {probe!r}; probes: {', '.join(probes)}")
+        chosen = [p.strip() for p in (args.probe or probes[0]).split(",")]
+        sources = [r.strip() for r in args.reference.split(",")]
+        if len(sources) != len(chosen):
+            raise ConfigError(f"--reference names {len(sources)} traces but --probe {len(chosen)}: "
+                              f"give one reference per probe, in the same order")
+        for probe in chosen:
+            if probe not in probes:
+                raise ConfigError(f"case {case.name!r} has no probe {probe!r}; probes: "
+                                  f"{', '.join(probes)}")
         H = args.H or case.settings.get("column_height") or case.settings.get("depth")
         rho, g = float(case.params.rho), abs(float(case.params.gz))
-        ref = cal.load_reference(args.reference, H=H, rho=rho, g=g)
-        t_end = args.t_end or min(float(ref.time[-1] + args.shift), 10.0)
+        refs = [cal.load_reference(src, H=H, rho=rho, g=g) for src in sources]
+        t_end = args.t_end or min(max(float(r.time[-1]) for r in refs) + args.shift, 10.0)
         if not t_end > 0:
             raise ConfigError(f"--t-end {t_end:g} s: need a positive rollout length")
         n_steps = max(1, int(round(t_end / case.dt)))
@@ -257,20 +271,26 @@ def _cmd_calibrate(args) -> int:
     except (ConfigError, cal.CalibrationError, ValueError) as e:
         return _fail(str(e), USAGE_EXIT)
     scale = rho * g * H if (args.nondim and H) else None
-    loss = cal.TraceLoss(probe, ref, shift=args.shift, window=args.window, t_min=args.t_min,
-                         t_max=args.t_max, scale=scale)
+    losses = [cal.TraceLoss(pr, ref, shift=args.shift, window=args.window, t_min=args.t_min,
+                            t_max=args.t_max, scale=scale) for pr, ref in zip(chosen, refs)]
     sys.stderr.write(f"jaxmps: calibrate {fit} of {case.name} model={case.cfg.model} "
-                     f"dx={case.cfg.l0:g} m dt={case.dt:g} s against {ref.name} on {probe}, "
+                     f"dx={case.cfg.l0:g} m dt={case.dt:g} s against "
+                     f"{', '.join(f'{r.name} on {p}' for r, p in zip(refs, chosen))}, "
                      f"{n_steps} steps\n")
     try:
         if args.align is not None:
             tr = jax.jit(lambda p: rollout(case, p, n_steps, chunk=args.chunk))(
                 case.params.replace(**start))
-            model_trace = cal.Trace(np.asarray(tr["time"]), np.asarray(tr[probe]))
-            loss = loss.aligned(model_trace, args.align)
-            sys.stderr.write(f"jaxmps: onset alignment shifts the reference by {loss.shift:+.4f} s\n")
+            aligned = []
+            for ls in losses:
+                ls = ls.aligned(cal.Trace(np.asarray(tr["time"]), np.asarray(tr[ls.probe])),
+                                args.align)
+                sys.stderr.write(f"jaxmps: onset alignment shifts {ls.reference.name} by "
+                                 f"{ls.shift:+.4f} s\n")
+                aligned.append(ls)
+            losses = aligned
         opt = optax.adam(args.lr) if args.optimizer == "adam" else None
-        res = cal.calibrate(case, loss, fit, n_steps, start=start, bounds=bounds, optimizer=opt,
+        res = cal.calibrate(case, losses, fit, n_steps, start=start, bounds=bounds, optimizer=opt,
                             iterations=args.iterations, chunk=args.chunk,
                             progress=not args.quiet)
     except (ConfigError, cal.CalibrationError) as e:

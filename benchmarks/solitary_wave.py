@@ -29,12 +29,12 @@ RESULTS = os.path.join(HERE, "results")
 HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
 
 
-def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2):
+def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0):
     import jaxmps
     from jaxmps import flume as fl
     from jaxmps.state import Kind
 
-    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(3.0,), paddle_law=law)
+    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(x_b,), paddle_law=law)
     if dt:
         kw["dt"] = dt
     if A is not None:
@@ -48,7 +48,7 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2):
     # before the reflection from the end wall comes back to the 2.0 m gauge
     tc2 = fl.crest_time(2.0, H, h)
     t_refl = tc2 + 2 * (flume - 2.0) / c - 3 * tau
-    t_end = max(fl.crest_time(3.0, H, h) + 2 * tau, min(tc2 + 3 * tau + 1.0, t_refl))
+    t_end = max(fl.crest_time(max(x_b, 2.0), H, h) + 2 * tau, min(tc2 + 3 * tau + 1.0, t_refl))
     if law != "goring":
         t_end = max(t_end, case.settings["stroke_t0"] + 3.0 / c + 4 * tau)
     t_wall = time.perf_counter()
@@ -57,7 +57,15 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2):
     t, e2 = run.probes["gauge_WH"]
     _, e3 = run.probes["gauge_1"]
     _, xp = run.probes["paddle_x"]
-    m = fl.wave_metrics(t, e2, e3, 2.0, 3.0, H, h, tail_end=min(tc2 + 3 * tau + 1.0, t_refl))
+    tail_end = min(tc2 + 3 * tau + 1.0, t_refl)
+    if x_b > 2.0:
+        m = fl.wave_metrics(t, e2, e3, 2.0, x_b, H, h, tail_end=tail_end)
+    else:  # a short flume: celerity from the gauge upstream of 2.0 m
+        m = {**fl.profile_metrics(t, e2, H, h, tail_end=tail_end)}
+        mc = fl.wave_metrics(t, e3, e2, x_b, 2.0, H, h)
+        m.update({k: mc[k] for k in ("celerity", "celerity_theory", "celerity_error")},
+                 crest_time_a=m["crest_time"], crest_b=mc["crest"])
+    m["x_b"] = x_b
     s = run.state
     fluid = np.asarray(s.kind) == Kind.FLUID
     x = np.asarray(s.position)
@@ -73,7 +81,7 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2):
         "min_gap_to_paddle_over_dx": float(frames_x.min() / dx),
         "min_fluid_z_over_dx": float(x[fluid, 1].min() / dx),
         "paddle_final": float(xp[-1]),
-        "trace": {"t": t[::5].tolist(), "eta_2m": e2[::5].tolist(), "eta_3m": e3[::5].tolist()},
+        "trace": {"t": t[::5].tolist(), "eta_2m": e2[::5].tolist(), "eta_b": e3[::5].tolist()},
     })
     # surface profile (highest fluid particle per 2 dx bin) at the frame nearest the crest's
     # passage at 2.0 m, and at the last frame: is the level behind the wave back at h?
@@ -131,6 +139,41 @@ def _figures(results, tag):
     return paths
 
 
+def reanalyse(path):
+    """Metrics of a results file recomputed from its stored traces (every 5th sample)."""
+    from jaxmps import flume as fl
+
+    with open(path) as f:
+        data = json.load(f)
+    for r in data["results"]:
+        t = np.asarray(r["trace"]["t"])
+        a = np.asarray(r["trace"]["eta_2m"])
+        b = np.asarray(r["trace"].get("eta_b", r["trace"].get("eta_3m")))
+        x_b = r.get("x_b", 3.0)
+        k, c = fl.solitary_constants(r["H"], r["h"], fl.G)[:2]
+        tau = 1.0 / (k * c)
+        tc2 = fl.crest_time(2.0, r["H"], r["h"])
+        t_refl = tc2 + 2 * (r["flume_length"] - 2.0) / c - 3 * tau
+        tail_end = min(tc2 + 3 * tau + 1.0, t_refl)
+        if x_b > 2.0:
+            r.update(fl.wave_metrics(t, a, b, 2.0, x_b, r["H"], r["h"], tail_end=tail_end))
+        else:
+            r.update(fl.profile_metrics(t, a, r["H"], r["h"], tail_end=tail_end))
+            mc = fl.wave_metrics(t, b, a, x_b, 2.0, r["H"], r["h"])
+            r.update({k: mc[k] for k in ("celerity", "celerity_error")}, crest_b=mc["crest"],
+                     crest_time_a=r["crest_time"])
+        print(f"{r['law']} {r['model']} H={r['H']} dx={r['dx']}: crest {r['crest']:.4f} "
+              f"({100 * r['crest_error']:+.1f} %), at {x_b} m {r['crest_b']:.4f}; celerity "
+              f"{100 * r['celerity_error']:+.1f} %; RMS/H {r['rms_over_H']:.3f}; tail/H "
+              f"{r['tail_over_H']:.3f}; level behind {r.get('level_behind_end', float('nan')):+.4f} m")
+    data["meta"]["reanalysed"] = True
+    with open(path, "w") as f:
+        json.dump(data, f, indent=1)
+    tag = os.path.splitext(os.path.basename(path))[0].replace("solitary_wave_", "")
+    for p in _figures(data["results"], tag):
+        print("figure", p)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=0.02)
@@ -138,10 +181,16 @@ def main():
     ap.add_argument("--models", nargs="+", default=["ip1", "bp"])
     ap.add_argument("--heights", nargs="+", type=float, default=list(HEIGHTS))
     ap.add_argument("--flume", type=float, default=4.0)
+    ap.add_argument("--gauge-b", type=float, default=3.0,
+                    help="second gauge for the celerity (below 2.0: upstream of gauge_WH, for short flumes)")
     ap.add_argument("--stroke", action="store_true",
                     help="the stroke law at H = 0.05: A = S with t0 = Goring's T and with the matched t0")
     ap.add_argument("--tag", default=None)
+    ap.add_argument("--reanalyse", metavar="JSON",
+                    help="recompute the metrics and figures from the traces stored in JSON (no runs)")
     args = ap.parse_args()
+    if args.reanalyse:
+        return reanalyse(args.reanalyse)
     import jax
     jax.config.update("jax_enable_x64", True)
     from jaxmps.wavemaker import solitary_constants
@@ -152,7 +201,8 @@ def main():
             for H in args.heights:
                 _, _, S, T = solitary_constants(H, 0.2, 9.81)
                 for t0 in (None, T):  # None: the case default (matched peak speed)
-                    results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0))
+                    results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0,
+                                       x_b=args.gauge_b))
                     r = results[-1]
                     print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
                           f"crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) tail {r['tail']:.4f}",
@@ -160,7 +210,7 @@ def main():
     else:
         for model in args.models:
             for H in args.heights:
-                r = one(model, H, args.dx, args.dt, args.flume)
+                r = one(model, H, args.dx, args.dt, args.flume, x_b=args.gauge_b)
                 results.append(r)
                 print(f"{model} H={H} dx={args.dx}: crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) "
                       f"celerity {r['celerity']:.3f} vs {r['celerity_theory']:.3f} "

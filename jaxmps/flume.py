@@ -202,18 +202,52 @@ def smooth(t: np.ndarray, eta: np.ndarray, window: float) -> np.ndarray:
     return np.convolve(pad, kernel, mode="valid")
 
 
-def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05) -> dict[str, float]:
+def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
+          tau: float | None = None) -> dict[str, float]:
     """Crest of a gauge trace.
+
+    Args:
+      t: (T,) s, uniform; eta: (T,) m.
+      window: moving-average window for the height, s.
+      tau: time scale 1/(kc) of the expected sech^2 pulse, s. Given, the crest time is the peak
+        of the trace smoothed over tau/2 (parabolic refinement): the particle noise of a gauge
+        (up to half a spacing) barely moves it, and a trailing shelf behind the wave does not
+        pull it late (as a centroid would); ``time_mf`` is the peak of the matched filter
+        sum_t eta(t) sech^2((t - t_c)/tau) (the arrival time used for celerities). Without
+        tau: the centroid of the hump above half its height.
 
     Returns:
       dict with ``height`` (max of the ``window``-second moving average, m: the particle gauge
       jumps by up to a spacing as particles cross the column, and the raw maximum picks the
-      noise), ``height_raw`` (max of the raw trace), ``time`` (s, the centroid of the hump
-      above half its height: robust to the noise and equal to the peak time of a symmetric
-      wave) and ``time_raw`` (arg max).
+      noise), ``height_raw`` (max of the raw trace), ``time`` (s) and ``time_raw`` (arg max).
     """
     s = smooth(t, eta, window)
     i = int(np.argmax(s))
+    if tau is not None:
+        s2 = smooth(t, eta, 0.5 * tau)
+        j = int(np.argmax(s2))
+        tc = float(t[j])
+        if 0 < j < len(t) - 1:
+            a, b, c = s2[j - 1], s2[j], s2[j + 1]
+            den = a - 2 * b + c
+            if den < 0:
+                tc += 0.5 * (a - c) / den * (t[1] - t[0])
+        # matched filter sum_t eta(t) sech^2((t - t_c)/tau): the whole pulse votes, the
+        # robust arrival time for the celerity (the same bias at both gauges cancels)
+        dt = t[1] - t[0]
+        lag = np.arange(-int(np.ceil(4 * tau / dt)), int(np.ceil(4 * tau / dt)) + 1) * dt
+        kernel = 1.0 / np.cosh(lag / tau) ** 2
+        full = np.convolve(eta, kernel[::-1], mode="full")  # (T + L - 1,), kernel centred
+        score = full[(len(kernel) - 1) // 2:(len(kernel) - 1) // 2 + len(eta)]
+        j = int(np.argmax(score))
+        tm = float(t[j])
+        if 0 < j < len(t) - 1:
+            a, b, c = score[j - 1], score[j], score[j + 1]
+            den = a - 2 * b + c
+            if den < 0:
+                tm += 0.5 * (a - c) / den * dt
+        return {"height": float(s[i]), "height_raw": float(np.max(eta)), "time": tc,
+                "time_raw": float(t[int(np.argmax(eta))]), "time_mf": tm}
     half = 0.5 * s[i]
     lo, hi = i, i
     while lo > 0 and s[lo - 1] > half:
@@ -235,15 +269,15 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
 
     Returns:
       dict: ``crest`` (m, see :func:`crest`), ``crest_raw``, ``crest_error`` (relative to H),
-      ``crest_time``; ``rms`` (m) of eta - H sech^2(k c (t - t_crest)) over
+      ``crest_time`` (matched-filter peak, :func:`crest`); ``rms`` (m) of eta - H sech^2(k c (t - t_crest)) over
       |t - t_crest| <= 3/(kc) (the analytic wave aligned by its crest) and ``rms_over_H``;
       ``tail`` (m): max |eta| (0.05 s moving average) from t_crest + 3/(kc) (where the analytic
       wave is below 1 % of H) to ``tail_end`` (default 1 s later; end it before a reflection
       arrives), the dispersive tail behind the wave, and ``tail_over_H``.
     """
     k, c, _, _ = solitary_constants(H, h, g)
-    a = crest(t, eta)
     tau = 1.0 / (k * c)
+    a = crest(t, eta, tau=tau)
     win = np.abs(t - a["time"]) <= 3 * tau
     ref = H / np.cosh((t - a["time"]) / tau) ** 2
     rms = float(np.sqrt(np.mean((eta[win] - ref[win]) ** 2)))
@@ -261,14 +295,17 @@ def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,
 
     Returns:
       the keys of :func:`profile_metrics` (at x_a), ``crest_time_a``, ``crest_time_b``,
-      ``crest_b``, ``celerity`` ((x_b - x_a) over the crest-time difference, m/s),
+      ``crest_b``, ``arrival_a``, ``arrival_b`` (matched-filter arrival times, s), ``celerity``
+      ((x_b - x_a) over the arrival-time difference, m/s),
       ``celerity_theory`` sqrt(g(h + H)) and ``celerity_error`` (relative).
     """
-    _, c, _, _ = solitary_constants(H, h, g)
+    k, c, _, _ = solitary_constants(H, h, g)
     m = profile_metrics(t, eta_a, H, h, g, tail_end)
-    b = crest(t, eta_b)
-    cel = (x_b - x_a) / (b["time"] - m["crest_time"])
+    b = crest(t, eta_b, tau=1.0 / (k * c))
+    ta = crest(t, eta_a, tau=1.0 / (k * c))["time_mf"]
+    cel = (x_b - x_a) / (b["time_mf"] - ta)
     return {**m, "crest_time_a": m["crest_time"], "crest_time_b": b["time"],
+            "arrival_a": ta, "arrival_b": b["time_mf"],
             "crest_b": b["height"], "celerity": cel, "celerity_theory": c,
             "celerity_error": cel / c - 1}
 

@@ -32,6 +32,8 @@ PARAM_SPECS: dict[str, tuple[float, float, float, str, str]] = {
     "p_art_cutoff": (0.7, 0.0, 1.0, "-", "IP1 artificial pressure off where n < p_art_cutoff n0"),
     "gamma": (0.01, 0.0, 1.0, "-", "IP2 weight of the PND term"),
     "c": (1.001, 1.0, 2.0, "-", "IP2 quasi-compressibility: PPE diagonal multiplier"),
+    "df_weight": (1.0, 0.0, 2.0, "-", "IP2 weight of the divergence-free term (1: Tanaka & "
+                  "Masunaga; 1 - gamma: polymps)"),
     # wave-maker laws (jaxmps.wavemaker); cases with a paddle set them from their own keys
     "paddle_H": (0.05, 0.0, 10.0, "m", "goring paddle: target solitary-wave height H"),
     "paddle_h": (0.20, 1e-6, 100.0, "m", "goring paddle: still-water depth h"),
@@ -62,6 +64,7 @@ class Params:
     p_art_cutoff: jax.Array
     gamma: jax.Array
     c: jax.Array
+    df_weight: jax.Array
     paddle_H: jax.Array
     paddle_h: jax.Array
     paddle_A: jax.Array

@@ -121,6 +121,11 @@ class IP1(PressureModel):
     (P_a,i + P_a,j): a weak short-range repulsion that stops clustering. (The alternative, an
     offset of p_j against p_hat_i, cancels for a uniform offset and is not used.)
     Collision distance 0.7 l0.
+
+    [G] choices and their alternatives: the surface test uses n* as BP does (n^k is the
+    alternative; it lags the motion by a step); P_a is switched by n* (not n^k) for the same
+    reason; a0, a1, a2 are traced (``Params``), so the three-term split can be tuned, fitted
+    (:mod:`jaxmps.calibration`) or reduced to BP (all 1).
     """
 
     name = "ip1"
@@ -151,8 +156,13 @@ class IP2(PressureModel):
     (the divergence-free term with the gradient radius over fluid and walls, plus gamma = 0.01 of
     the PND deviation at step k), the PPE diagonal multiplied by the quasi-compressibility
     c = 1.001 (inner rows only), no Ikeda alpha (alpha = 0). Surface: neighbour count
-    N_i < beta N0 with beta = 0.8 (count within the PND radius). The DF term carries weight 1, as
-    in Tanaka & Masunaga; polymps weights it by (1 - gamma), 1 % different at gamma = 0.01.
+    N_i < beta N0 with beta = 0.8 (count within the PND radius). The DF term carries the traced
+    weight ``df_weight`` (default 1, as in Tanaka & Masunaga; polymps uses 1 - gamma, 1 %
+    different at gamma = 0.01: pass ``df_weight=0.99``).
+
+    [G] choices and their alternatives: the PND term uses n^k (polymps' ``pndki``; n* is the
+    alternative, which makes the PND term act like BP's source scaled by gamma); the divergence
+    uses the gradient radius (polymps) rather than the Laplacian radius.
     """
 
     name = "ip2"
@@ -167,7 +177,7 @@ class IP2(PressureModel):
         prm, n0 = ctx.prm, ctx.cfg.n0_pnd
         div = ops.divergence(ctx.pairs, ctx.w_grad, ctx.velocity_star, ctx.cfg.n0_grad,
                              ctx.cfg.dim)
-        return -div / prm.dt + prm.gamma * (ctx.pnd - n0) / (n0 * prm.dt**2)
+        return -prm.df_weight * div / prm.dt + prm.gamma * (ctx.pnd - n0) / (n0 * prm.dt**2)
 
     def diag_scale(self, ctx: StepContext):
         return ctx.prm.c

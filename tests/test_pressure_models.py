@@ -107,3 +107,17 @@ def test_improved_models_are_quieter_at_rest_than_bp(model):
         t, p = jaxmps.simulate(case, t_end=0.6, every=300).probes["bottom_pressure"]
         out[m] = p[t > 0.3].std()
     assert out[model] < 0.5 * out["bp"], out
+
+
+def test_ip2_source_splits_into_divergence_and_pnd_terms(hydro_case):
+    """b = -w div u*/dt + gamma (n^k - n0)/(n0 dt^2): linear in the DF weight and in gamma."""
+    ctx = _context(hydro_case, jitter=0.05)
+    ip2 = MODELS["ip2"]
+    src = lambda **kw: np.asarray(ip2.source(dataclasses.replace(ctx, prm=ctx.prm.replace(**kw))))
+    pnd_only = src(df_weight=0.0, gamma=0.01)
+    div_only = src(df_weight=1.0, gamma=0.0)
+    n0, dt = ctx.cfg.n0_pnd, float(ctx.prm.dt)
+    np.testing.assert_allclose(pnd_only, 0.01 * (np.asarray(ctx.pnd) - n0) / (n0 * dt**2))
+    np.testing.assert_allclose(src(df_weight=0.99, gamma=0.01), 0.99 * div_only + pnd_only,
+                               rtol=1e-12, atol=1e-9 * np.abs(div_only).max())
+    assert np.abs(div_only).max() > 0

@@ -4,7 +4,7 @@ For each rollout length, in a fresh subprocess (so peak RSS is that length's own
 forward time of the jitted rollout, time of jit(grad) of a wall-pressure loss w.r.t. the IP1
 coefficients, compile times, XLA's buffer estimate (``memory_analysis``) and peak RSS.
 
-    python benchmarks/bench_gradient.py --steps 100 1000 5000 --json benchmarks/results/gradient.json
+    python benchmarks/bench_gradient.py --steps 100 1000 --memory-only 5000
 """
 from __future__ import annotations
 
@@ -19,14 +19,15 @@ import json, resource, sys, time
 import jax, jax.numpy as jnp
 jax.config.update("jax_enable_x64", True)
 import jaxmps
-n, chunk, model, dx, policy = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5]
+n, chunk, model, dx, run = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], float(sys.argv[4]), sys.argv[5] == "run"
 case = jaxmps.make_case("dam_break", dx=dx, model=model)
 fit = ("a0", "a1", "a2") if model == "ip1" else ("gamma", "c") if model == "ip2" else ("relax", "nu")
 
-def loss(prm):
-    tr = jaxmps.rollout(case, prm, n, chunk=chunk)
+def loss(z):
+    tr = jaxmps.rollout(case, case.params.replace(**z), n, chunk=chunk)
     return jnp.mean(tr["wall_pressure"] ** 2) / 1e8 + jnp.mean(tr["front"])
 
+z0 = {k: getattr(case.params, k) for k in fit}
 fwd = jax.jit(loss)
 grad = jax.jit(jax.grad(loss))
 out = {"steps": n, "chunk": chunk, "model": model, "dx": dx,
@@ -34,16 +35,19 @@ out = {"steps": n, "chunk": chunk, "model": model, "dx": dx,
        "jax": jax.__version__}
 for name, f in (("forward", fwd), ("gradient", grad)):
     t = time.perf_counter()
-    lowered = f.lower(case.params)
+    lowered = f.lower(z0)
     comp = lowered.compile()
     out[name + "_compile_s"] = time.perf_counter() - t
     m = comp.memory_analysis()
     out[name + "_xla_temp_MiB"] = (m.temp_size_in_bytes if m else 0) / 2**20
-    jax.block_until_ready(comp(case.params))
+    if not run:  # memory estimate only (long rollouts: XLA's buffer plan, no execution)
+        continue
+    jax.block_until_ready(comp(z0))
     t = time.perf_counter()
-    r = jax.block_until_ready(comp(case.params))
+    r = jax.block_until_ready(comp(z0))
     out[name + "_s"] = time.perf_counter() - t
-out["ratio"] = out["gradient_s"] / out["forward_s"]
+if run:
+    out["ratio"] = out["gradient_s"] / out["forward_s"]
 out["peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps(out))
 """
@@ -52,23 +56,27 @@ print(json.dumps(out))
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, nargs="+", default=[100, 1000])
-    ap.add_argument("--chunk", type=int, default=50)
+    ap.add_argument("--chunk", type=int, default=16)
     ap.add_argument("--model", default="ip1")
     ap.add_argument("--dx", type=float, default=0.02)
+    ap.add_argument("--memory-only", type=int, nargs="*", default=[], metavar="STEPS",
+                    help="lengths for which only XLA's buffer estimate is taken (no execution)")
     ap.add_argument("--json", default="benchmarks/results/gradient.json")
     a = ap.parse_args(argv)
     rows = []
-    for n in a.steps:
+    for n, mode in [(n, "run") for n in a.steps] + [(n, "memory") for n in a.memory_only]:
         r = subprocess.run([sys.executable, "-c", CHILD, str(n), str(a.chunk), a.model,
-                            str(a.dx), "none"], capture_output=True, text=True)
+                            str(a.dx), mode], capture_output=True, text=True)
         if r.returncode:
             sys.stderr.write(r.stderr[-2000:])
             return 1
         rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
         x = rows[-1]
-        print(f"{n:6d} steps  forward {x['forward_s']:8.2f} s  gradient {x['gradient_s']:8.2f} s "
-              f"({x['ratio']:.2f}x)  compile {x['forward_compile_s']:.1f}/{x['gradient_compile_s']:.1f} s"
-              f"  XLA temp {x['gradient_xla_temp_MiB']:.0f} MiB  peak RSS {x['peak_rss_MiB']:.0f} MiB",
+        timing = (f"forward {x['forward_s']:8.2f} s  gradient {x['gradient_s']:8.2f} s "
+                  f"({x['ratio']:.2f}x)" if mode == "run" else "(memory estimate only)")
+        print(f"{n:6d} steps  {timing}  compile {x['forward_compile_s']:.1f}/"
+              f"{x['gradient_compile_s']:.1f} s  XLA temp forward {x['forward_xla_temp_MiB']:.0f} / "
+              f"gradient {x['gradient_xla_temp_MiB']:.0f} MiB  peak RSS {x['peak_rss_MiB']:.0f} MiB",
               flush=True)
     os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
     with open(a.json, "w") as f:

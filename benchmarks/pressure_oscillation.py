@@ -140,10 +140,10 @@ def coefficient_grid(dx, t_end, n_lob):
         n = int(round(t_end / case.dt))
         batch, coords = grid(case.params, **{name: values})
         tr = ensemble(case, batch, n)
-        t = np.asarray(tr["time"][0])
-        rough = [analysis.roughness(t, np.asarray(tr["wall_pressure"][k]), 0.25, t_end)
-                 for k in range(len(values))]
+        t = case.dt * np.arange(1, n + 1)  # a failed member's own clock stops: use the grid
         ok = [int(np.asarray(tr["status"][k])[-1]) == 0 for k in range(len(values))]
+        rough = [analysis.roughness(t, np.asarray(tr["wall_pressure"][k]), 0.25, t_end)
+                 if ok[k] else float("nan") for k in range(len(values))]
         lob = jaxmps.make_case("dam_break", preset="lobovsky_h300", dx=dx, model=model)
         H = lob.settings["column_height"]
         ts = math.sqrt(H / G)
@@ -153,9 +153,12 @@ def coefficient_grid(dx, t_end, n_lob):
         ref = load_reference(os.path.join(REF, LOBOVSKY[0][1]), H=H)
         tt = ref.time / ts
         sel = (tt >= 2.0) & (tt <= n_lob)
-        tl = np.asarray(trl["time"][0]) / ts
+        tl = lob.dt * np.arange(1, m + 1) / ts
         errs = []
         for k in range(len(values)):
+            if int(np.asarray(trl["status"][k])[-1]) != 0:
+                errs.append(float("nan"))
+                continue
             ps = analysis.moving_average(tl, np.asarray(trl["wall_pressure_1"][k]) / (RHO * G * H), 0.05)
             errs.append(float(np.sqrt(np.mean((np.interp(tt[sel], tl, ps)
                                                - ref.value[sel] / (RHO * G * H)) ** 2))))
@@ -288,7 +291,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="benchmarks/results/pressure_oscillation")
     a = ap.parse_args(argv)
     if a.quick:
-        a.t_end, a.t_star, a.no_grid = 0.6, 4.5, True
+        a.t_end, a.t_star, a.no_grid = 0.6, 6.0, True
     os.makedirs(a.out, exist_ok=True)
     res = {"dx": a.dx, "buchner_dx": a.buchner_dx, "t_end": a.t_end, "t_star": a.t_star,
            "jax": jax.__version__, "device": str(jax.devices()[0])}

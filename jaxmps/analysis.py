@@ -21,7 +21,7 @@ def moving_average(t: np.ndarray, v: np.ndarray, window: float) -> np.ndarray:
     t, v = np.asarray(t, float), np.asarray(v, float)
     if len(t) < 2 or window <= 0:
         return v.copy()
-    n = max(1, int(round(window / (t[1] - t[0]))))
+    n = min(len(v), max(1, int(round(window / (t[1] - t[0])))))
     k = np.ones(n)
     return np.convolve(v, k, mode="same") / np.convolve(np.ones_like(v), k, mode="same")
 

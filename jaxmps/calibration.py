@@ -47,7 +47,11 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
 
 
 class CalibrationError(ValueError):
-    """A calibration that cannot start or continue (bad reference, failed rollout)."""
+    """A calibration that cannot start: bad reference, no overlap with the fit window."""
+
+
+class RolloutFailed(CalibrationError):
+    """The rollout at the start values fails numerically (its status bits are named)."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -69,8 +73,11 @@ class Trace:
 
 
 def _read_csv(path: str) -> tuple[list[str], np.ndarray]:
-    with open(path) as f:
-        lines = [ln.strip() for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
+    try:
+        with open(path) as f:
+            lines = [ln.strip() for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
+    except (OSError, UnicodeDecodeError) as e:
+        raise CalibrationError(f"cannot read the reference {path!r}: {e}") from None
     if len(lines) < 3:
         raise CalibrationError(f"{path!r}: fewer than two data rows after the header")
     header = [h.strip() for h in lines[0].split(",")]
@@ -115,6 +122,8 @@ def load_reference(source: str, *, H: float | None = None, rho: float = 1000.0,
         t, v = run.probes[probe]
         return Trace(np.asarray(t, float), np.asarray(v, float), f"{path}:{probe}",
                      run.probe_info.get(probe, {}).get("units", "Pa"))
+    if probe:
+        raise CalibrationError(f"{source!r}: FILE:PROBE is for run files (.h5); a CSV holds one trace")
     header, data = _read_csv(path)
     cols = [h.lower() for h in header]
     if cols[:2] == ["t_star", "p_star"]:
@@ -177,6 +186,7 @@ def make_bounds(fit: Sequence[str], bounds: dict[str, tuple[float, float]] | Non
 def moving_average(x: jax.Array, width: int) -> jax.Array:
     """Centred moving average of a (T,) signal over ``width`` samples (edges: shrinking window,
     so the mean of a constant is that constant). ``width <= 1`` returns ``x``."""
+    width = min(width, x.shape[0])  # "same" convolution keeps len(x) only for width <= len(x)
     if width <= 1:
         return x
     k = jnp.ones(width, x.dtype)
@@ -281,8 +291,8 @@ class CalibrationResult:
 
     Attributes:
       fit: names of the fitted coefficients.
-      initial, fitted, best: coefficient values (dicts) at the start, at the last iterate and at
-        the iterate with the lowest loss.
+      initial, fitted, best: coefficient values (dicts) at the start, at the last evaluated
+        iterate and at the iterate with the lowest loss.
       loss_initial, loss_best: losses at the start and at ``best``.
       history: one dict per iteration: ``loss``, ``grad_norm`` (w.r.t. the unconstrained
         variables) and the coefficient values at which the loss was evaluated.
@@ -422,7 +432,11 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
     from .state import describe_status
 
     losses = _as_losses(loss)
-    fit = tuple(fit)
+    fit = tuple(dict.fromkeys(fit))
+    if not fit:
+        raise ConfigError("nothing to fit: name at least one coefficient, e.g. fit=('a0',)")
+    if iterations < 1:
+        raise ConfigError(f"iterations={iterations}: need at least 1")
     bnd = make_bounds(fit, bounds)
     names = [p.name for p in case.probes]
     for ls in losses:
@@ -458,7 +472,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         if status or not np.isfinite(val):
             causes = "; ".join(f"{c} -> {fx}" for c, fx in describe_status(status)) or "NaN loss"
             if it == 0:
-                raise CalibrationError(f"the rollout at the start values fails: {causes}")
+                raise RolloutFailed(f"the rollout at the start values fails: {causes}")
             stream.write(f"\ncalibrate: iterate {it} at {values(z)} fails ({causes}); "
                          f"stopping with the best iterate so far\n")
             break
@@ -475,6 +489,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
             shown = " ".join(f"{k}={v:.5g}" for k, v in values(z).items())
             stream.write(f"\r[{bar}] {it + 1}/{iterations}  loss={val:.4e}  {shown} ")
             stream.flush()
+        last = dict(z)
         if val <= tol:
             break
         z, opt_state = z_next, opt_state_next
@@ -486,7 +501,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         refs[ls.probe] = np.where(mask, ref, np.nan)
     best_values = values(best[1])
     return CalibrationResult(
-        fit=fit, initial={k: history[0][k] for k in fit}, fitted=values(z),
+        fit=fit, initial={k: history[0][k] for k in fit}, fitted=values(last),
         best=best_values, loss_initial=history[0]["loss"], loss_best=best[0], history=history,
         times=times, trace_initial=trace0, trace_best=trace_best, reference=refs,
         params=base.replace(**best_values), probes=targets,
@@ -538,6 +553,6 @@ def report(result: CalibrationResult, out: str, *, scale: float | None = None,
     return paths
 
 
-__all__ = ["Bounds", "CalibrationError", "CalibrationResult", "DEFAULT_BOUNDS", "Trace",
+__all__ = ["Bounds", "CalibrationError", "RolloutFailed", "CalibrationResult", "DEFAULT_BOUNDS", "Trace",
            "TraceLoss", "calibrate", "load_reference", "make_bounds", "moving_average",
            "misfit", "objective", "onset_time", "report"]

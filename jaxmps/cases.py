@@ -182,7 +182,7 @@ def _build_dam_break(s) -> Geometry:
     right = np.zeros(len(pos), bool)
     right[len(fluid):] = np.isclose(wall[:, 0], boundaries.nodes(w, l0) * l0) & (kinds == Kind.WALL)
     probes, chosen = [], {}
-    col = np.nonzero(right)[0]
+    col = np.nonzero(right & (pos[:, 1] > -0.5 * l0))[0]  # the wall face, not the floor below it
     col = col[np.argsort(pos[col, 1])]
     for name, z in [("wall_pressure", 0.02)] + [
             (f"wall_pressure_{i + 1}", z) for i, z in enumerate(s["sensor_heights"])]:
@@ -263,16 +263,18 @@ def _auto_capacity(cfg_like: dict[str, float]) -> tuple[int, int]:
 
 #: Published experiments as configurations of a case: name -> (case, description, keys).
 #: 2D runs of 3D experiments: compare arrival time, first peak and plateau, not 3D details.
+#: The walls are 3 H high (not the tanks' real heights) so that the run-up jet on the downstream
+#: wall (up to ~2-3 H) stays in the tank instead of leaving it and lowering the later plateau.
 EXPERIMENTS: dict[str, tuple[str, str, dict[str, Any]]] = {
     "lobovsky_h300": (
         "dam_break", "Lobovsky et al. (2014) H = 300 mm: tank 1.61 m, column 0.6 x 0.3 m, "
         "downstream-wall sensors 1-4 at z = 3, 15, 30, 80 mm (wall_pressure_1..4)",
-        dict(tank_width=1.61, tank_height=0.6, column_width=0.6, column_height=0.3,
+        dict(tank_width=1.61, tank_height=0.9, column_width=0.6, column_height=0.3,
              sensor_heights=(0.003, 0.015, 0.03, 0.08), sensor_size=0.0)),
     "buchner_2002": (
         "dam_break", "Buchner (2002): tank 3.22 m, column 1.2 x 0.6 m, right-wall sensors "
         "P1 at z = 0.160 m and P2 at 0.584 m (wall_pressure_1, _2)",
-        dict(tank_width=3.22, tank_height=1.0, column_width=1.2, column_height=0.6,
+        dict(tank_width=3.22, tank_height=1.8, column_width=1.2, column_height=0.6,
              sensor_heights=(0.16, 0.584), sensor_size=0.0)),
 }
 

@@ -225,6 +225,7 @@ def _resume(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
+    import dataclasses
     import math
 
     import jax
@@ -239,11 +240,15 @@ def _cmd_calibrate(args) -> int:
 
     try:
         case = make_case(args.case, preset=args.preset, **_overrides(args))
-        fit = tuple(filter(None, (f.strip() for f in args.fit.split(","))))
+        fit = tuple(dict.fromkeys(filter(None, (f.strip() for f in args.fit.split(",")))))
+        if not fit:
+            raise ConfigError(f"--fit {args.fit!r} names no coefficient (e.g. --fit a0,a1)")
         start = {k: float(v) for k, v in _pairs(args.start, "start").items()}
         bounds = {}
         for k, v in _pairs(args.bounds, "bounds").items():
-            lo, _, hi = v.partition(":")
+            lo, sep, hi = v.partition(":")
+            if not sep or k not in fit:
+                raise ConfigError(f"--bounds {k}={v}: write NAME=LO:HI for a name in --fit")
             bounds[k] = (float(lo), float(hi))
         cal.make_bounds(fit, bounds)
         unknown = set(start) - set(fit)
@@ -259,6 +264,8 @@ def _cmd_calibrate(args) -> int:
             if probe not in probes:
                 raise ConfigError(f"case {case.name!r} has no probe {probe!r}; probes: "
                                   f"{', '.join(probes)}")
+        if args.H is not None and not args.H > 0:
+            raise ConfigError(f"--H {args.H:g}: the column height must be positive")
         H = args.H or case.settings.get("column_height") or case.settings.get("depth")
         rho, g = float(case.params.rho), abs(float(case.params.gz))
         refs = [cal.load_reference(src, H=H, rho=rho, g=g) for src in sources]
@@ -268,11 +275,20 @@ def _cmd_calibrate(args) -> int:
         n_steps = max(1, int(round(t_end / case.dt)))
         if args.iterations < 1 or args.chunk < 1:
             raise ConfigError("--iterations and --chunk must be positive")
+        if os.path.exists(args.out) and not os.path.isdir(args.out):
+            raise ConfigError(f"--out {args.out!r} is a file; give a folder for the report")
+        bnd = cal.make_bounds(fit, bounds)
+        for k in fit:  # start values inside the bounds, before anything compiles
+            bnd[k].inverse(start.get(k, float(getattr(case.params, k))))
+        scale = rho * g * H if (args.nondim and H) else None
+        losses = [cal.TraceLoss(pr, ref, shift=args.shift, window=args.window, t_min=args.t_min,
+                                t_max=args.t_max, scale=scale) for pr, ref in zip(chosen, refs)]
+        if args.align is None:  # the fit window must overlap the rollout (checked before compiling)
+            times = case.dt * np.arange(1, n_steps + 1)
+            for ls in losses:
+                ls.grid(times)
     except (ConfigError, cal.CalibrationError, ValueError) as e:
         return _fail(str(e), USAGE_EXIT)
-    scale = rho * g * H if (args.nondim and H) else None
-    losses = [cal.TraceLoss(pr, ref, shift=args.shift, window=args.window, t_min=args.t_min,
-                            t_max=args.t_max, scale=scale) for pr, ref in zip(chosen, refs)]
     sys.stderr.write(f"jaxmps: calibrate {fit} of {case.name} model={case.cfg.model} "
                      f"dx={case.cfg.l0:g} m dt={case.dt:g} s against "
                      f"{', '.join(f'{r.name} on {p}' for r, p in zip(refs, chosen))}, "
@@ -281,20 +297,18 @@ def _cmd_calibrate(args) -> int:
         if args.align is not None:
             tr = jax.jit(lambda p: rollout(case, p, n_steps, chunk=args.chunk))(
                 case.params.replace(**start))
-            aligned = []
-            for ls in losses:
-                ls = ls.aligned(cal.Trace(np.asarray(tr["time"]), np.asarray(tr[ls.probe])),
-                                args.align)
-                sys.stderr.write(f"jaxmps: onset alignment shifts {ls.reference.name} by "
-                                 f"{ls.shift:+.4f} s\n")
-                aligned.append(ls)
-            losses = aligned
+            # one shift, from the first sensor, for all: keeps their relative arrival times
+            first = losses[0].aligned(cal.Trace(np.asarray(tr["time"]),
+                                                np.asarray(tr[losses[0].probe])), args.align)
+            sys.stderr.write(f"jaxmps: onset alignment shifts the references by "
+                             f"{first.shift:+.4f} s\n")
+            losses = [dataclasses.replace(ls, shift=first.shift) for ls in losses]
         opt = optax.adam(args.lr) if args.optimizer == "adam" else None
         res = cal.calibrate(case, losses, fit, n_steps, start=start, bounds=bounds, optimizer=opt,
                             iterations=args.iterations, chunk=args.chunk,
                             progress=not args.quiet)
     except (ConfigError, cal.CalibrationError) as e:
-        return _fail(str(e), FAIL_EXIT if isinstance(e, cal.CalibrationError) else USAGE_EXIT)
+        return _fail(str(e), FAIL_EXIT if isinstance(e, cal.RolloutFailed) else USAGE_EXIT)
     ts = math.sqrt(H / g) if scale else None
     paths = cal.report(res, args.out, scale=scale, time_scale=ts)
     print(f"loss {res.loss_initial:.5g} -> {res.loss_best:.5g} in {len(res.history)} iterations "

@@ -93,6 +93,11 @@ def test_calibrate_command(twin, tmp_path, capsys):
     assert cli.main(common + ["--fit", "a9"]) == 2
     assert "cannot fit 'a9'" in capsys.readouterr().err
     assert cli.main(common + ["--fit", "a0", "--start", "a1=0.5"]) == 2
+    # refused before anything compiles: nothing to fit, bounds for another name, no overlap
+    assert cli.main(common + ["--fit", ","]) == 2
+    assert cli.main(common + ["--fit", "a0", "--bounds", "a1=0:1"]) == 2
+    assert cli.main(common + ["--fit", "a0", "--t-min", "50"]) == 2
+    assert "fewer than 2 samples" in capsys.readouterr().err
     out = tmp_path / "rep"
     # same structure as the twin experiment: reuses its compiled iteration
     assert cli.main(common + ["--fit", "a0,a1", "--start", "a0=0.15,a1=0.8", "--iterations", "3",

@@ -202,6 +202,19 @@ def smooth(t: np.ndarray, eta: np.ndarray, window: float) -> np.ndarray:
     return np.convolve(pad, kernel, mode="valid")
 
 
+def _peak_time(t: np.ndarray, v: np.ndarray) -> float:
+    """Time of the maximum of ``v`` on the uniform grid ``t``, refined by the parabola through
+    the three samples around it (s)."""
+    j = int(np.argmax(v))
+    tp = float(t[j])
+    if 0 < j < len(t) - 1:
+        a, b, c = v[j - 1], v[j], v[j + 1]
+        den = a - 2 * b + c
+        if den < 0:
+            tp += 0.5 * (a - c) / den * (t[1] - t[0])
+    return tp
+
+
 def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
           tau: float | None = None) -> dict[str, float]:
     """Crest of a gauge trace.
@@ -225,13 +238,7 @@ def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
     i = int(np.argmax(s))
     if tau is not None:
         s2 = smooth(t, eta, 0.5 * tau)
-        j = int(np.argmax(s2))
-        tc = float(t[j])
-        if 0 < j < len(t) - 1:
-            a, b, c = s2[j - 1], s2[j], s2[j + 1]
-            den = a - 2 * b + c
-            if den < 0:
-                tc += 0.5 * (a - c) / den * (t[1] - t[0])
+        tc = _peak_time(t, s2)
         # matched filter sum_t eta(t) sech^2((t - t_c)/tau): the whole pulse votes, the
         # robust arrival time for the celerity (the same bias at both gauges cancels)
         dt = t[1] - t[0]
@@ -239,13 +246,7 @@ def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
         kernel = 1.0 / np.cosh(lag / tau) ** 2
         full = np.convolve(eta, kernel[::-1], mode="full")  # (T + L - 1,), kernel centred
         score = full[(len(kernel) - 1) // 2:(len(kernel) - 1) // 2 + len(eta)]
-        j = int(np.argmax(score))
-        tm = float(t[j])
-        if 0 < j < len(t) - 1:
-            a, b, c = score[j - 1], score[j], score[j + 1]
-            den = a - 2 * b + c
-            if den < 0:
-                tm += 0.5 * (a - c) / den * dt
+        tm = _peak_time(t, score)
         return {"height": float(s[i]), "height_raw": float(np.max(eta)), "time": tc,
                 "time_raw": float(t[int(np.argmax(eta))]), "time_mf": tm}
     half = 0.5 * s[i]

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from . import operators as ops
 from .config import StaticConfig
 from .params import Params
+from .strategy import Strategy
 
 
 @dataclasses.dataclass
@@ -53,7 +54,7 @@ class StepContext:
     member: jax.Array
 
 
-class PressureModel:
+class PressureModel(Strategy):
     """Base strategy; the defaults are the original MPS (BP) choices."""
 
     name: str = "base"
@@ -79,15 +80,6 @@ class PressureModel:
         p_hat = ops.neighbour_min(ctx.w_grad, ctx.pairs.idx, p)
         return ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad, phi_i=p_hat,
                             dim=ctx.cfg.dim)
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}()"
-
-    def __hash__(self) -> int:
-        return hash(type(self))
-
-    def __eq__(self, other) -> bool:
-        return type(self) is type(other)
 
 
 class BP(PressureModel):

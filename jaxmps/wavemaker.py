@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 
 from .params import Params
+from .strategy import Strategy
 
 #: chi offset of Goring's law: the wave starts where sech^2 = 0.002.
 GORING_OFFSET = 3.8
@@ -85,7 +86,7 @@ def goring_solve(t, H, h, g, n_newton: int = 6):
     return X, chi, X - half * (1.0 + jnp.tanh(chi))
 
 
-class PaddleLaw:
+class PaddleLaw(Strategy):
     """Base strategy: paddle position X(t) (m) and velocity U(t) (m/s) from traced parameters.
 
     ``position(t, prm)`` and ``velocity(t, prm)`` take a 0-d time (s) and return 0-d arrays.
@@ -101,15 +102,6 @@ class PaddleLaw:
 
     def velocity(self, t, prm: Params) -> jax.Array:
         raise NotImplementedError
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}()"
-
-    def __hash__(self) -> int:
-        return hash(type(self))
-
-    def __eq__(self, other) -> bool:
-        return type(self) is type(other)
 
 
 class Goring(PaddleLaw):

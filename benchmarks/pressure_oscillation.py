@@ -99,16 +99,23 @@ BUCHNER = [("wall_pressure_1", "buchner_2002_pressure_p1_trixi.csv")]
 FEATURES = dict(threshold=0.1, peak_window=0.6, plateau=(4.0, 5.5), noise_window=0.2)
 
 
-def experiment(preset, sensors, dx, t_star_end, models=MODELS, params=None):
-    """Run a preset with each model; features of model and data on t*, p* axes."""
+def experiment(preset, sensors, dx, t_star_end, models=MODELS, params=None, dt=None):
+    """Run a preset with each model; features of model and data on t*, p* axes. A run that
+    fails numerically is compared up to the failing step and marked ``failed_at_t_star``."""
     rows, traces = {}, {}
     for m in models:
-        case = jaxmps.make_case("dam_break", preset=preset, dx=dx, model=m)
+        case = jaxmps.make_case("dam_break", preset=preset, dx=dx, model=m,
+                                **({} if dt is None else {"dt": dt}))
         H = case.settings["column_height"]
         ts = math.sqrt(H / G)
-        run = jaxmps.simulate(case, t_end=t_star_end * ts, every=10**6,
-                              params=None if params is None else case.params.replace(**params))
-        rows[m], traces[m] = {}, {}
+        failed = None
+        try:
+            run = jaxmps.simulate(case, t_end=t_star_end * ts, every=10**6,
+                                  params=None if params is None else case.params.replace(**params))
+        except jaxmps.SimulationError as e:
+            run, failed = e.run, e.time / ts
+            print(f"  {preset} {m}: {e}", flush=True)
+        rows[m], traces[m] = {"failed_at_t_star": failed}, {}
         for probe, fname in sensors:
             t, p = run.probes[probe]
             ref = load_reference(os.path.join(REF, fname), H=H)
@@ -116,7 +123,7 @@ def experiment(preset, sensors, dx, t_star_end, models=MODELS, params=None):
             fr = analysis.trace_features(ref.time / ts, ref.value / (RHO * G * H), **FEATURES)
             # error of the 0.05 t*-smoothed trace against the data over t* in [2, end]
             tt = ref.time / ts
-            sel = (tt >= 2.0) & (tt <= t_star_end)
+            sel = (tt >= 2.0) & (tt <= min(t_star_end, t[-1] / ts))
             ps = analysis.moving_average(t / ts, p / (RHO * G * H), 0.05)
             rms = float(np.sqrt(np.mean((np.interp(tt[sel], t / ts, ps)
                                          - ref.value[sel] / (RHO * G * H)) ** 2)))
@@ -126,7 +133,8 @@ def experiment(preset, sensors, dx, t_star_end, models=MODELS, params=None):
                               "plateau_ratio": fm["plateau"] / fr["plateau"]}
             traces[m][probe] = (t / ts, p / (RHO * G * H), tt, ref.value / (RHO * G * H))
         print(f"  {preset} {m}: rms p* " + ", ".join(
-            f"{k} {v['rms_p_star']:.3f}" for k, v in rows[m].items()), flush=True)
+            f"{k} {v['rms_p_star']:.3f}" for k, v in rows[m].items() if isinstance(v, dict)),
+            flush=True)
     return rows, traces
 
 
@@ -273,6 +281,8 @@ def markdown(res) -> str:
                   "|---|---|---|---|---|---|---|"]
         for m, rows in res[name].items():
             for pr, r in rows.items():
+                if not isinstance(r, dict):
+                    continue
                 a, b = r["model"], r["data"]
                 lines.append(f"| {m.upper()} | {pr} | {a['arrival']:.2f} / {b['arrival']:.2f} | "
                              f"{a['peak']:.2f} / {b['peak']:.2f} | {a['plateau']:.2f} / {b['plateau']:.2f} | "
@@ -284,6 +294,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dx", type=float, default=0.01)
     ap.add_argument("--buchner-dx", type=float, default=0.02)
+    ap.add_argument("--buchner-dt", type=float, default=5e-4)
     ap.add_argument("--t-end", type=float, default=1.0, help="study dam break, s")
     ap.add_argument("--t-star", type=float, default=7.0, help="experiments, t* = t sqrt(g/H)")
     ap.add_argument("--quick", action="store_true", help="short times, no coefficient grid")
@@ -300,7 +311,9 @@ def main(argv=None) -> int:
     hydro = hydrostatic(0.02, 2.0)
     res["hydrostatic"] = {m: {k: v for k, v in r.items() if k not in ("t", "p")} for m, r in hydro.items()}
     res["lobovsky"], lob_tr = experiment("lobovsky_h300", LOBOVSKY, a.dx, a.t_star)
-    res["buchner"], buch_tr = experiment("buchner_2002", BUCHNER, a.buchner_dx, a.t_star)
+    # Buchner's 0.6 m column: the run-up jet exceeds Courant 1 at dt = 1e-3 s and dx = 0.02
+    res["buchner"], buch_tr = experiment("buchner_2002", BUCHNER, a.buchner_dx, a.t_star,
+                                         dt=a.buchner_dt)
     res["grid"] = {} if a.no_grid else coefficient_grid(0.02, a.t_end, a.t_star)
     paths = figures(a.out, study_runs, hydro, lob_tr, buch_tr, res["grid"], a.dx)
     with open(os.path.join(a.out, "pressure_oscillation.json"), "w") as f:

@@ -34,13 +34,18 @@ REF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shar
 RHO, G = 1000.0, 9.81
 
 
-def study_dam_break(dx, t_end, every):
+def study_dam_break(dx, t_end, every, dt=None):
     """Dam break of the study: snapshots, the z = 0.02 m wall probe, the table's numbers."""
     rows, runs = {}, {}
     for m in MODELS:
-        case = jaxmps.make_case("dam_break", dx=dx, model=m)
+        case = jaxmps.make_case("dam_break", dx=dx, model=m, **({} if dt is None else {"dt": dt}))
         t0 = time.perf_counter()
-        run = jaxmps.simulate(case, t_end=t_end, every=every, keep_frames=True)
+        failed = None
+        try:
+            run = jaxmps.simulate(case, t_end=t_end, every=every, keep_frames=True)
+        except jaxmps.SimulationError as e:  # compare up to the failing step, say so
+            run, failed = e.run, e.time
+            print(f"  dam break {m}: {e}", flush=True)
         wall = time.perf_counter() - t0
         t, p = run.probes["wall_pressure"]
         fr = run.frames
@@ -54,8 +59,9 @@ def study_dam_break(dx, t_end, every):
             neg += int(np.sum(fr["pressure"][k][fluid] < 0))
             tot += int(np.sum(fluid))
         rows[m] = {
-            "roughness_impact_plateau_Pa": analysis.roughness(t, p, 0.25, t_end, 0.05),
-            "roughness_plateau_Pa": analysis.roughness(t, p, 0.5, t_end, 0.05),
+            "roughness_impact_plateau_Pa": analysis.roughness(t, p, 0.25, min(t_end, t[-1]), 0.05),
+            "roughness_plateau_Pa": (analysis.roughness(t, p, 0.5, t_end, 0.05)
+                                     if t[-1] > 0.6 else float("nan")),
             "peak_Pa": float(np.max(p)),
             "misflagged_interior": misflag, "flagged_surface": flagged,
             "frames": len(fr["time"]),
@@ -63,6 +69,7 @@ def study_dam_break(dx, t_end, every):
             "cg_iterations_mean": float(np.mean(run.diagnostics["cg_iterations"])),
             "ms_per_step": run.summary["ms_per_step"], "wall_s": wall,
             "particles": sum(run.summary["particles"].values()),
+            "failed_at_s": failed, "dt": case.dt,
         }
         runs[m] = run
         print(f"  dam break {m}: {rows[m]['roughness_impact_plateau_Pa']:.0f} Pa roughness, "
@@ -293,6 +300,8 @@ def markdown(res) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--dt", type=float, default=None, help="study dam break time step, s "
+                    "(default: the case's; IP2 can exceed Courant 1 at the impact with 1e-3 s at dx 0.02)")
     ap.add_argument("--buchner-dx", type=float, default=0.02)
     ap.add_argument("--buchner-dt", type=float, default=5e-4)
     ap.add_argument("--t-end", type=float, default=1.0, help="study dam break, s")
@@ -306,8 +315,9 @@ def main(argv=None) -> int:
     os.makedirs(a.out, exist_ok=True)
     res = {"dx": a.dx, "buchner_dx": a.buchner_dx, "t_end": a.t_end, "t_star": a.t_star,
            "jax": jax.__version__, "device": str(jax.devices()[0])}
-    every = max(1, int(round(0.05 / jaxmps.make_case("dam_break", dx=a.dx).dt)))
-    res["dam_break"], study_runs = study_dam_break(a.dx, a.t_end, every)
+    dt = a.dt or jaxmps.make_case("dam_break", dx=a.dx).dt
+    every = max(1, int(round(0.05 / dt)))
+    res["dam_break"], study_runs = study_dam_break(a.dx, a.t_end, every, a.dt)
     hydro = hydrostatic(0.02, 2.0)
     res["hydrostatic"] = {m: {k: v for k, v in r.items() if k not in ("t", "p")} for m, r in hydro.items()}
     res["lobovsky"], lob_tr = experiment("lobovsky_h300", LOBOVSKY, a.dx, a.t_star)

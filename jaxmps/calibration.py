@@ -343,9 +343,9 @@ def _as_losses(loss) -> tuple[TraceLoss, ...]:
     return losses
 
 
-def _total(traces, losses, widths, data):
-    """Mean of the misfits of every (probe, reference) pair."""
-    return sum(misfit(traces[ls.probe], w, d) for ls, w, d in zip(losses, widths, data)) / len(losses)
+def _total(traces, targets, widths, data):
+    """Mean of the misfits of every (probe name, reference) pair."""
+    return sum(misfit(traces[p], w, d) for p, w, d in zip(targets, widths, data)) / len(targets)
 
 
 def objective(case, loss, fit: Sequence[str], bounds: dict[str, Bounds],
@@ -364,7 +364,7 @@ def objective(case, loss, fit: Sequence[str], bounds: dict[str, Bounds],
     def f(z):
         traces = rollout(case, base.replace(**_constrain(z, fit, bounds, base)), n_steps,
                          chunk=chunk)
-        return _total(traces, losses, widths, data), traces
+        return _total(traces, [ls.probe for ls in losses], widths, data), traces
 
     return f, times
 
@@ -377,19 +377,16 @@ def _iteration(cfg, model, probes, targets, fit, bounds, n_steps, chunk, widths,
     L-BFGS."""
     import optax
 
-    from .cases import Case
-    from .driver import rollout
+    from .driver import rollout_static
 
     bnd = dict(bounds)
     opt = optax.with_extra_args_support(optimizer or optax.lbfgs())
 
     def f(z, state, base, data):
-        stub = Case(name="calibration", cfg=cfg, params=base, state=state, probes=probes,
-                    settings={}, t_end=0.0)
-        traces = rollout(stub, base.replace(**_constrain(z, fit, bnd, base)), n_steps,
-                         chunk=chunk)
-        total = sum(misfit(traces[p], w, d) for p, w, d in zip(targets, widths, data))
-        return total / len(targets), traces
+        traces = rollout_static(cfg, model, probes, state,
+                                base.replace(**_constrain(z, fit, bnd, base)), n_steps,
+                                chunk=chunk)
+        return _total(traces, targets, widths, data), traces
 
     def step(z, opt_state, state, base, data):
         # value, gradient and the update; L-BFGS evaluates further rollouts in its line search

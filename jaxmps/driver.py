@@ -318,8 +318,16 @@ def rollout(case: Case, params, n_steps: int, *, chunk: int = 16, state=None,
       ``status`` (the status bits after each step; nonzero means the rollout stopped there).
       Capacities do not grow inside a rollout: check ``status`` (or use ``simulate``).
     """
-    cfg, model, probes = case.cfg, case.model, case.probes
-    s0 = case.state if state is None else state
+    return rollout_static(case.cfg, case.model, case.probes,
+                          case.state if state is None else state, params, n_steps,
+                          chunk=chunk, checkpoint=checkpoint)
+
+
+def rollout_static(cfg, model, probes, s0, params, n_steps: int, *, chunk: int = 16,
+                   checkpoint: bool = True) -> dict[str, jax.Array]:
+    """:func:`rollout` from its static parts (config, model, probes) and the initial state
+    ``s0``: for compiled functions cached on the static parts, which take the state as an
+    argument (``ensemble``, ``calibration``)."""
     length = min(chunk, n_steps)
     n_chunks = math.ceil(n_steps / length)
 

@@ -65,13 +65,11 @@ def batch_size(batch: Params) -> int:
 
 @functools.lru_cache(maxsize=16)
 def _compiled(cfg, model, probes, n_steps, chunk, checkpoint):
-    from .driver import rollout
-    from .cases import Case
+    from .driver import rollout_static
 
     def run(state, p):
-        stub = Case(name="ensemble", cfg=cfg, params=p, state=state, probes=probes,
-                    settings={}, t_end=0.0)
-        return rollout(stub, p, n_steps, chunk=chunk, checkpoint=checkpoint)
+        return rollout_static(cfg, model, probes, state, p, n_steps, chunk=chunk,
+                              checkpoint=checkpoint)
 
     return jax.jit(jax.vmap(run, in_axes=(None, 0)))
 

@@ -147,7 +147,5 @@ class WaveGauge:
 
     def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
         px, z = state.position[:, 0], state.position[:, 1]
-        ok = (state.active & (state.kind == Kind.FLUID)
-              & (jnp.abs(px - self.x) <= self.half_width)
-              & (fluid_neighbour_count(state, cfg) >= self.min_neighbors))
-        return jnp.max(jnp.where(ok, z, 0.0)) - self.still_level
+        return _max_over_connected_fluid(state, cfg, jnp.abs(px - self.x) <= self.half_width,
+                                         z, self.min_neighbors) - self.still_level

@@ -124,6 +124,8 @@ class Geometry:
     info: dict[str, Any]
     motions: tuple = ()  # prescribed wall motions (jaxmps.wavemaker), static
     params: dict = dataclasses.field(default_factory=dict)  # Params leaves the geometry fixes
+    solid: dict | None = None  # elastic body (jaxmps.fsi): reference particles, slots, options
+    l0: float | None = None  # particle spacing when not the dx key (a solid-only case's solid_dx)
 
 
 def _layers(s) -> tuple[int, int]:
@@ -307,9 +309,8 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         raise ConfigError("dtype=float64 needs 64-bit JAX: set JAX_ENABLE_X64=1 or call "
                           "jax.config.update('jax_enable_x64', True) before building the case")
     model = get_model(s["model"])
-    l0 = s["dx"]
-
     geo = spec.build(s)
+    l0 = geo.l0 or s["dx"]
     if len(geo.position) > MAX_PARTICLES:
         raise ConfigError(f"dx={l0:g} m gives {len(geo.position):,} particles, more than "
                           f"{MAX_PARTICLES:,}: use a larger dx")
@@ -317,13 +318,13 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     # u dt / l0 stays the same; a user value is checked against the same estimate.
     dt = s["dt"] if s["dt"] is not None else spec.dt * min(1.0, l0 / spec.dx_ref)
     courant_est = geo.speed_scale * dt / l0
-    if courant_est > s["courant_max"]:
+    if geo.speed_scale > 0 and courant_est > s["courant_max"]:
         raise ConfigError(
             f"dt={dt:g} s is above the stability limit for dx={l0:g} m: the Courant estimate "
             f"u dt / dx = {courant_est:.2f} (u = {geo.speed_scale:.2f} m/s) exceeds courant_max={s['courant_max']:g}; "
             f"use dt <= {s['courant_max'] * l0 / geo.speed_scale:.3g} s")
     nu = s["nu"] if s["nu"] is not None else PARAM_SPECS["nu"][0]
-    if nu > 0 and dt > 0.25 * l0**2 / nu:
+    if geo.speed_scale > 0 and nu > 0 and dt > 0.25 * l0**2 / nu:
         raise ConfigError(f"dt={dt:g} s exceeds the viscous limit 0.25 dx^2/nu = "
                           f"{0.25 * l0**2 / nu:.3g} s")
 
@@ -345,14 +346,46 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     values.update(geo.params)
     values["dt"] = dt
     params = make_params(dtype=dtype, **values)
+    if geo.solid is not None:
+        cfg = cfg.replace(solid=_solid_model(geo.solid, values))
 
     cfg, state = initial_state(geo.position, geo.kind, cfg, dtype)
+    if geo.solid is not None:
+        state = _with_solid(state, geo.solid, dtype)
     settings = {**{k: v for k, v in s.items() if k not in PARAM_KEYS}, **values,
                 "clamp_negative": cfg.clamp_negative, "cg_tol": cfg.cg_tol,
                 "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
                 **geo.info}
     return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
                 settings=settings, t_end=spec.t_end, overrides=dict(overrides))
+
+
+def _solid_model(sol: dict, values: dict):
+    from .elastic import SolidModel, n_substeps
+
+    n_sub = n_substeps(values["dt"], sol["ds"], values["E"], values["poisson"], values["rho_s"],
+                       sol["plane"], sol["cfl"])
+    if n_sub > 100_000:
+        raise ConfigError(f"the elastic body needs {n_sub} sub-steps per step of dt = "
+                          f"{values['dt']:g} s (E = {values['E']:g} Pa, solid_dx = {sol['ds']:g} m): "
+                          f"reduce dt or E, or use a coarser solid_dx")
+    return SolidModel(ds=sol["ds"], start=sol["start"], stop=sol["stop"], n_sub=n_sub,
+                      plane=sol["plane"], coupling=sol["coupling"], solid_only=sol["solid_only"],
+                      cfl_max=max(1.0, sol["cfl"]))
+
+
+def _with_solid(state: ParticleState, sol: dict, dtype) -> ParticleState:
+    from .elastic import attached, make_solid_state
+
+    try:
+        sd = make_solid_state(sol["ref"], sol["fixed"], sol["ds"], sol["attach"], dtype,
+                              sol.get("velocity"))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    xa, va = attached(sd, sd.position, sd.velocity)
+    sl = slice(sol["start"], sol["stop"])
+    return state.replace(solid=sd, position=state.position.at[sl].set(xa.astype(dtype)),
+                         velocity=state.velocity.at[sl].set(va.astype(dtype)))
 
 
 def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
@@ -424,5 +457,8 @@ def regrow(cfg: StaticConfig, state: ParticleState, bits: int) -> tuple[StaticCo
 from . import flume as _flume  # noqa: E402  (registers the wave-maker cases)
 
 CASES.update(_flume.CASES)
+from . import fsi as _fsi  # noqa: E402  (registers the elastic-structure cases)
+
+CASES.update(_fsi.CASES)
 
 __all__ = ["Case", "CASES", "EXPERIMENTS", "make_case", "case_keys", "initial_state", "regrow", "NeighborList"]

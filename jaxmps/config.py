@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,8 @@ class StaticConfig:
       coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold.
       motions: prescribed wall motions (:class:`jaxmps.wavemaker.Motion` strategies, e.g. a
         piston paddle); empty for fixed walls, which leaves the step exactly as before.
+      solid: the elastic body (:class:`jaxmps.elastic.SolidModel`: slots, sub-steps, plane,
+        coupling), or None.
     """
 
     l0: float
@@ -84,6 +87,7 @@ class StaticConfig:
     coarse_capacity: int = 256
     dim: int = 2
     motions: tuple = ()
+    solid: Any = None
 
     @property
     def r_max(self) -> float:

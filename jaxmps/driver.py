@@ -278,8 +278,14 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     cfg = case.cfg.replace(max_neighbors=ck["max_neighbors"], cell_capacity=ck["cell_capacity"])
     arr = ck["state"]
     nbr = NeighborList(**{k[4:]: jnp.asarray(v) for k, v in arr.items() if k.startswith("nbr.")})
-    state = ParticleState(nbr=nbr, **{k: jnp.asarray(v) for k, v in arr.items()
-                                      if not k.startswith("nbr.")})
+    solid = None
+    if case.state.solid is not None:
+        from .elastic import SolidState
+
+        solid = SolidState(**{k[6:]: jnp.asarray(v) for k, v in arr.items()
+                              if k.startswith("solid.")})
+    state = ParticleState(nbr=nbr, solid=solid, **{
+        k: jnp.asarray(v) for k, v in arr.items() if not k.startswith(("nbr.", "solid."))})
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
     fr = ck["frames"]

@@ -98,7 +98,9 @@ def _stroke(s, H, h) -> float:
     return s["A"]
 
 
-def build_solitary_wave(s) -> Geometry:
+def build_solitary_wave(s, exclude=None) -> Geometry:
+    """The flume's geometry; ``exclude(x, z) -> bool`` (vectorised, m) removes fluid and fixed-wall
+    nodes where a structure will stand (:mod:`jaxmps.fsi` appends its particles after these)."""
     _check(s)
     l0, L = s["dx"], s["flume_length"]
     nw, nd = _layers(s)
@@ -150,6 +152,10 @@ def build_solitary_wave(s) -> Geometry:
     i, j = np.meshgrid(np.arange(1, nx), np.arange(1, n_h + 1), indexing="ij")
     fx, fz = i.ravel() * l0, j.ravel() * l0
     fluid = np.stack([fx, fz], 1)[~solid(fx, fz)]
+    if exclude is not None:
+        fluid = fluid[~exclude(fluid[:, 0], fluid[:, 1])]
+        keep = ~exclude(walls[:, 0], walls[:, 1])
+        walls, wkinds = walls[keep], wkinds[keep]
     # slot order: fluid, paddle (one contiguous moving block), fixed walls
     pos = np.concatenate([fluid, paddle, walls])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), pkinds, wkinds])

@@ -65,15 +65,18 @@ def _json_default(o):
 
 
 def state_arrays(state) -> dict[str, np.ndarray]:
-    """Flatten a ParticleState into named numpy arrays (``nbr.`` prefix for the table)."""
+    """Flatten a ParticleState into named numpy arrays (``nbr.`` / ``solid.`` prefixes for the
+    neighbour table and the elastic body)."""
     import dataclasses as dc
 
     out = {}
     for f in dc.fields(state):
         v = getattr(state, f.name)
-        if f.name == "nbr":
+        if v is None:
+            continue
+        if dc.is_dataclass(v):
             for g in dc.fields(v):
-                out[f"nbr.{g.name}"] = np.asarray(getattr(v, g.name))
+                out[f"{f.name}.{g.name}"] = np.asarray(getattr(v, g.name))
         else:
             out[f.name] = np.asarray(v)
     return out

@@ -39,6 +39,11 @@ PARAM_SPECS: dict[str, tuple[float, float, float, str, str]] = {
     "paddle_h": (0.20, 1e-6, 100.0, "m", "goring paddle: still-water depth h"),
     "paddle_A": (0.2309, -100.0, 100.0, "m", "stroke/linear/cycloid paddle: stroke A"),
     "paddle_t0": (1.158, 1e-6, 1e4, "s", "stroke/linear/cycloid paddle: stroke duration t0"),
+    # elastic structure (jaxmps.elastic); E > 0 and nu < 0.5 are required (nu = 0.5 is incompressible)
+    "E": (1.0e6, 1e-6, 1e13, "Pa", "structure Young's modulus (the study: 1e6)"),
+    "poisson": (0.30, -0.99, 0.4999, "-", "structure Poisson ratio nu (< 0.5)"),
+    "rho_s": (1000.0, 1.0, 1e5, "kg/m^3", "structure density"),
+    "solid_art": (1.0, 0.0, 100.0, "-", "zero-energy-mode coefficient E_a / E (Kondo: 1)"),
 }
 
 
@@ -69,6 +74,10 @@ class Params:
     paddle_h: jax.Array
     paddle_A: jax.Array
     paddle_t0: jax.Array
+    E: jax.Array
+    poisson: jax.Array
+    rho_s: jax.Array
+    solid_art: jax.Array
 
     def replace(self, **changes) -> "Params":
         return dataclasses.replace(self, **{k: jnp.asarray(v, dtype=getattr(self, k).dtype)

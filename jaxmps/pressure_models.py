@@ -82,6 +82,17 @@ class PressureModel(Strategy):
                             dim=ctx.cfg.dim)
 
 
+    def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
+        """(N, K) Pa: the antisymmetric pair coefficient c_ij = p_i + p_j of the gradient.
+
+        The gradient splits exactly as d/n0 sum_j c_ij r_ij w/r^2 (antisymmetric pair forces)
+        minus d/n0 (p_i + p_hat_i) sum_j r_ij w/r^2 (a one-body term, ~0 in a full
+        neighbourhood). Fluid-structure coupling (:mod:`jaxmps.elastic`) exchanges the pair part,
+        so the structure receives exactly what the fluid receives from it, with the sign
+        flipped; on a lattice a uniform p gives exactly p per unit face."""
+        return p[:, None] + ops.gather(p, ctx.pairs.idx)
+
+
 class BP(PressureModel):
     """Original MPS (Koshizuka & Oka 1996): b_i = relax (n*_i - n0) / (n0 dt^2).
 
@@ -131,13 +142,19 @@ class IP1(PressureModel):
                + prm.a0 * (nk - n0))
         return dev / (n0 * prm.dt**2)
 
-    def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
-        base = super().pressure_gradient(ctx, p)
+    def _artificial_pair(self, ctx: StepContext) -> jax.Array:
         dense = jax.lax.stop_gradient(ctx.n_star) >= ctx.prm.p_art_cutoff * ctx.cfg.n0_pnd
         pa = jnp.where(dense & ctx.member, ctx.prm.p_art, 0.0)
-        pair = pa[:, None] + ops.gather(pa, ctx.pairs.idx)
-        coef = pair * ctx.w_grad / ctx.pairs.r**2
+        return pa[:, None] + ops.gather(pa, ctx.pairs.idx)
+
+    def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
+        base = super().pressure_gradient(ctx, p)
+        coef = self._artificial_pair(ctx) * ctx.w_grad / ctx.pairs.r**2
         return base + (ctx.cfg.dim / ctx.cfg.n0_grad) * jnp.sum(coef[..., None] * ctx.pairs.rij, 1)
+
+    def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
+        """p_i + p_j + P_a,i + P_a,j: the artificial pressure is itself a pair term."""
+        return super().pair_pressure(ctx, p) + self._artificial_pair(ctx)
 
 
 class IP2(PressureModel):

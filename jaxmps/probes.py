@@ -149,3 +149,88 @@ class WaveGauge:
         px, z = state.position[:, 0], state.position[:, 1]
         return _max_over_connected_fluid(state, cfg, jnp.abs(px - self.x) <= self.half_width,
                                          z, self.min_neighbors) - self.still_level
+
+
+# ------------------------------------------------------------------------------------------------
+# elastic structure (jaxmps.elastic): read from state.solid
+
+@dataclasses.dataclass(frozen=True)
+class TipDisplacement:
+    """(dx, dz) displacement of a structure point from its reference position, m: the mean over
+    the solid particles ``indices`` (e.g. the end column, whose mean is the centreline point)."""
+
+    name: str
+    indices: tuple[int, ...]
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        sd, i = state.solid, jnp.asarray(self.indices)
+        return jnp.mean(sd.position[i] - sd.ref[i], axis=0)
+
+
+@dataclasses.dataclass(frozen=True)
+class StructureForce:
+    """Horizontal (``component`` 0) or vertical (1) fluid force on the structure in the last
+    step, N/m: ``which="fluid"`` is Fw, summed pair by pair on the fluid side; ``"structure"``
+    is Fs, the total load the solid particles received (equal to Fw to round-off under the
+    conservative coupling)."""
+
+    name: str
+    which: str
+    component: int = 0
+    description: str = ""
+    units: str = "N/m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        sd = state.solid
+        if self.which == "fluid":
+            return sd.fw[self.component]
+        return jnp.sum(sd.load[:, self.component])
+
+
+@dataclasses.dataclass(frozen=True)
+class PressureProfile:
+    """Solved pressure of fixed particles (e.g. the structure's face column, bottom to top), Pa,
+    as a (n,) vector: the fluid-side pressure profile Pw(z)."""
+
+    name: str
+    indices: tuple[int, ...]
+    description: str = ""
+    units: str = "Pa"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        return state.pressure[jnp.asarray(self.indices)]
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadProfile:
+    """Horizontal load received by the structure per unit height, binned by the solid's
+    reference rows, Pa (= N/m per m of height): the profile Ps(z), (n_rows,).
+
+    ``rows`` gives each solid particle's row (``n_rows`` = none, e.g. clamped particles)."""
+
+    name: str
+    rows: tuple[int, ...]
+    n_rows: int
+    height: float
+    description: str = ""
+    units: str = "Pa"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        f = jax.ops.segment_sum(state.solid.load[:, 0], jnp.asarray(self.rows),
+                                num_segments=self.n_rows + 1)
+        return f[:self.n_rows] / self.height
+
+
+@dataclasses.dataclass(frozen=True)
+class BodyShape:
+    """Current positions of a line of solid particles (e.g. the seaward face), (n, 2) m."""
+
+    name: str
+    indices: tuple[int, ...]
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        return state.solid.position[jnp.asarray(self.indices)]

@@ -12,6 +12,11 @@ after the prediction they are placed at X(t^{k+1}) with velocity U(t^{k+1}), so 
 (BP, IP1), the divergence of u* (IP2) and the collisions see the wall where it will be when the
 pressure acts. With no motion these phases are absent and the step is unchanged.
 
+Elastic structure (``cfg.solid``, :mod:`jaxmps.elastic`): wet structure particles are PPE members
+(moving walls at t^k); after the corrector the fluid load drives the solid's sub-steps and the
+structure particles move with it (the ``structure`` phase). A case without fluid runs
+:func:`solid_step` alone.
+
 Each phase runs under ``jax.named_scope`` so that a profile reads like the algorithm. The step is a
 pure function ``(state, params) -> state`` of fixed shapes; :func:`make_chunk` scans it
 ``length`` times with no host round-trip, and skips every step after an error bit is set so that
@@ -24,7 +29,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
-from . import neighbors
+from . import elastic, neighbors
 from . import operators as ops
 from . import ppe
 from .config import StaticConfig
@@ -34,10 +39,25 @@ from .state import Kind, ParticleState, Status, Surface, set_status
 
 
 def _masks(state: ParticleState):
+    """(fluid, member) masks; structure particles join the PPE members only when wet (below)."""
     fluid = state.active & (state.kind == Kind.FLUID)
-    member = state.active & ((state.kind == Kind.FLUID) | (state.kind == Kind.WALL)
-                             | (state.kind == Kind.STRUCTURE))
+    member = state.active & ((state.kind == Kind.FLUID) | (state.kind == Kind.WALL))
     return fluid, member
+
+
+def solid_step(state: ParticleState, prm: Params, cfg: StaticConfig) -> ParticleState:
+    """A step of a case with no fluid: the elastic body alone (its particles are the slots)."""
+    sm, sd = cfg.solid, state.solid
+    with jax.named_scope("structure"):
+        sd, xa, va = elastic.advance(sd, sm, prm, jnp.zeros_like(state.position))
+    sl = slice(sm.start, sm.stop)
+    x, u = state.position.at[sl].set(xa), state.velocity.at[sl].set(va)
+    status = set_status(state.status, Status.SOLID_TIMESTEP,
+                        elastic.substep_courant(sm, prm) > sm.cfl_max)
+    status = set_status(status, Status.NONFINITE,
+                        ~(jnp.all(jnp.isfinite(sd.position)) & jnp.all(jnp.isfinite(sd.velocity))))
+    return state.replace(position=x, velocity=u, solid=sd, time=state.time + prm.dt,
+                         step=state.step + 1, status=status)
 
 
 def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restitution, dt):
@@ -57,6 +77,8 @@ def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restit
 def step(state: ParticleState, prm: Params, cfg: StaticConfig,
          model: PressureModel) -> ParticleState:
     """Advance every particle by one time step ``prm.dt``."""
+    if cfg.solid is not None and cfg.solid.solid_only:
+        return solid_step(state, prm, cfg)
     dt, rho = prm.dt, prm.rho
     fluid, member = _masks(state)
     status = state.status
@@ -66,6 +88,16 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
     with jax.named_scope("neighbours_k"):
         nbr, status = neighbors.update(state.nbr, x, state.active, cfg, status)
         pairs = ops.make_pairs(x, nbr, state.active)
+
+    structure = jnp.zeros_like(fluid)
+    if cfg.solid is not None:
+        # method.md 6.2: structure particles within the Laplacian radius of fluid are PPE
+        # members (moving walls); deeper or dry ones only complete the PND, like dummies
+        with jax.named_scope("structure_wet"):
+            w_f = ops.weight(pairs, cfg.re_lap * cfg.l0, fluid)
+            structure = (state.active & (state.kind == Kind.STRUCTURE)
+                         & (ops.neighbour_count(w_f) > 0))
+            member = member | structure
 
     moving, u_wall_new = None, None
     if cfg.motions:
@@ -144,6 +176,19 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         u_new = u_star + dt * acc_p
         x_new = x_star + dt**2 * acc_p
 
+    solid = state.solid
+    if cfg.solid is not None:
+        # staggered coupling: the fluid step saw the structure at t^k; its load now drives
+        # n_sub elastic sub-steps, and the structure particles follow the solid to t^{k+1}
+        with jax.named_scope("structure"):
+            force, fw = elastic.fluid_load(ctx, model, p, grad_p, fluid, structure,
+                                           cfg.solid.coupling)
+            solid, xa, va = elastic.advance(state.solid, cfg.solid, prm, force)
+            solid = solid.replace(fw=fw)
+            x_new = x_new.at[cfg.solid.start:cfg.solid.stop].set(xa)
+            status = set_status(status, Status.SOLID_TIMESTEP,
+                                elastic.substep_courant(cfg.solid, prm) > cfg.solid.cfl_max)
+
     with jax.named_scope("diagnostics"):
         pairs_new = ops.make_pairs(x_new, nbr, state.active)
         pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0, state.active))
@@ -163,8 +208,11 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(outside))
 
     u_keep = u if moving is None else jnp.where(moving[:, None], u_wall_new, u)
+    u_out = jnp.where(fluid[:, None], u_new, u_keep)
+    if cfg.solid is not None:
+        u_out = u_out.at[cfg.solid.start:cfg.solid.stop].set(va)
     return state.replace(
-        position=x_new, velocity=jnp.where(fluid[:, None], u_new, u_keep), pressure=p, active=active,
+        position=x_new, velocity=u_out, pressure=p, active=active, solid=solid,
         pnd=pnd_new, pnd_prev=state.pnd, surface=flag.astype(jnp.int8), time=state.time + dt,
         step=state.step + 1, status=status, nbr=nbr, cg_iterations=iters.astype(jnp.int32),
         cg_residual=res.astype(state.cg_residual.dtype), courant=courant.astype(state.courant.dtype))

@@ -9,13 +9,15 @@ model) lives in :class:`jaxmps.config.StaticConfig`; tunable coefficients in
 Particle kinds (``state.kind``) follow the open MPS codes (``method.md`` §8): fluid particles
 move under forces; wall particles carry a solved pressure but move only by prescription; dummy
 particles sit behind walls and count only in the particle number density (PND); structure
-particles (elastic body) are reserved for the fluid-structure issue. Padding slots and
+particles are the fluid-lattice image of an elastic body (:mod:`jaxmps.elastic`): moving walls
+for the fluid, driven by the solid. Padding slots and
 particles taken out of the simulation are ``active == False`` ("ghosts").
 """
 from __future__ import annotations
 
 import dataclasses
 import enum
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -54,6 +56,7 @@ class Status(enum.IntFlag):
     CG_NOT_CONVERGED = 8  # the pressure solve stopped above its tolerance
     NONFINITE = 16  # NaN or Inf in positions, velocities or pressure
     COURANT = 32  # Courant number above the configured limit
+    SOLID_TIMESTEP = 64  # elastic sub-step above its stability limit (dt_s c_p / ds)
 
 
 STATUS_MESSAGES = {
@@ -81,6 +84,13 @@ STATUS_MESSAGES = {
     Status.COURANT: (
         "the Courant number max|u| dt / l0 exceeded its limit",
         "reduce dt (--dt), or raise courant_max if you accept the error",
+    ),
+    Status.SOLID_TIMESTEP: (
+        "the elastic sub-step dt / n_sub exceeds the structure's stability limit "
+        "(sub-step Courant number dt_s c_p / solid_dx above cfl_max; E or rho_s changed since "
+        "the case was built?)",
+        "rebuild the case with the new E / rho_s (the sub-step count follows), lower solid_cfl, "
+        "or reduce dt",
     ),
 }
 
@@ -132,6 +142,7 @@ class ParticleState:
       cg_iterations: () int32, iterations of the last pressure solve.
       cg_residual: () final relative residual |b - Ax| / |b| of the last solve.
       courant: () max|u| dt / l0 over fluid particles after the last step.
+      solid: the elastic body's :class:`~jaxmps.elastic.SolidState`, or None without one.
     """
 
     position: jax.Array
@@ -149,6 +160,7 @@ class ParticleState:
     cg_iterations: jax.Array
     cg_residual: jax.Array
     courant: jax.Array
+    solid: Any = None
 
     @property
     def capacity(self) -> int:

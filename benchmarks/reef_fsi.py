@@ -114,42 +114,43 @@ def figures(data, out_dir):
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "fig5_structure_pressure.png"), dpi=120)
     plt.close(fig)
+    def pair(ax, model, fluid_side, received, marks, names):
+        """One model's fluid-side and received curves in its colour."""
+        ax.plot(*fluid_side, marks[0], color=colors.get(model), label=f"{model.upper()} {names[0]}")
+        ax.plot(*received, marks[1], color=colors.get(model), label=f"{model.upper()} {names[1]}")
+
+    def finish(fig, axes, ylabel, name):
+        axes[0].set_ylabel(ylabel)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, name), dpi=120)
+        plt.close(fig)
+
+    def runs_of(coupling):
+        return [(m, d) for (m, c), d in data.items() if c == coupling]
+
     # Fig. 6: Pw(z) vs Ps(z) at the time of peak Fw, H = 0.07
     fig, axes = plt.subplots(1, 2, figsize=(9, 4), sharey=True)
     for ax, coupling in zip(axes, ("conservative", "study")):
-        for (model, c), d in data.items():
-            if c != coupling:
-                continue
+        for model, d in runs_of(coupling):
             b = int(np.argmax(d["heights"]))
             i = int(np.argmax(d["Fw"][b]))
             base = float(d["base"])
-            ax.plot(d["Pw_profile"][b, i], d["Pw_z"] - base, "-", color=colors.get(model),
-                    label=f"{model.upper()} Pw (fluid side)")
-            ax.plot(d["Ps_profile"][b, i], d["Ps_z"] - base, "--", color=colors.get(model),
-                    label=f"{model.upper()} Ps (received)")
+            pair(ax, model, (d["Pw_profile"][b, i], d["Pw_z"] - base),
+                 (d["Ps_profile"][b, i], d["Ps_z"] - base), ("-", "--"),
+                 ("Pw (fluid side)", "Ps (received)"))
         ax.set(title=f"{coupling} coupling, H = 0.07 m, t of peak Fw", xlabel="pressure (Pa)",
                ylim=(0, 0.15))
         ax.legend(fontsize=7)
-    axes[0].set_ylabel("height above the reef (m)")
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "fig6_profiles.png"), dpi=120)
-    plt.close(fig)
+    finish(fig, axes, "height above the reef (m)", "fig6_profiles.png")
     # Fig. 7: peak Fw and Fs against H
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, coupling in zip(axes, ("conservative", "study")):
-        for (model, c), d in data.items():
-            if c != coupling:
-                continue
-            ax.plot(d["heights"], d["Fw"].max(axis=1), "o-", color=colors.get(model),
-                    label=f"{model.upper()} Fw")
-            ax.plot(d["heights"], d["Fs"].max(axis=1), "s--", color=colors.get(model),
-                    label=f"{model.upper()} Fs")
+        for model, d in runs_of(coupling):
+            pair(ax, model, (d["heights"], d["Fw"].max(axis=1)), (d["heights"], d["Fs"].max(axis=1)),
+                 ("o-", "s--"), ("Fw", "Fs"))
         ax.set(title=f"{coupling} coupling", xlabel="H (m)")
         ax.legend(fontsize=8)
-    axes[0].set_ylabel("peak force (N/m)")
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "fig7_forces.png"), dpi=120)
-    plt.close(fig)
+    finish(fig, axes, "peak force (N/m)", "fig7_forces.png")
     # Fig. 8: structure shapes around the maximum deformation, H = 0.07
     fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True)
     for ax, model in zip(axes, ("bp", "ip1")):
@@ -166,10 +167,7 @@ def figures(data, out_dir):
             ax.plot(xz[:, 0], xz[:, 1], label=f"t = {d['time'][b, j]:.2f} s")
         ax.set(title=f"{model.upper()}: seaward face, H = 0.07 m", xlabel="x (m)")
         ax.legend(fontsize=7)
-    axes[0].set_ylabel("z (m)")
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "fig8_shapes.png"), dpi=120)
-    plt.close(fig)
+    finish(fig, axes, "z (m)", "fig8_shapes.png")
 
 
 def main(argv=None):

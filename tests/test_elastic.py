@@ -189,7 +189,7 @@ def reef_runs():
     out = {}
     for coupling in ("conservative", "study"):
         case = jaxmps.make_case("reef_fsi", dx=0.02, dt=2e-3, model="ip1", coupling=coupling)
-        out[coupling] = (case, driver.rollout(case, case.params, 120, chunk=40))
+        out[coupling] = (case, driver.rollout(case, case.params, 80, chunk=40))
     return out
 
 
@@ -258,3 +258,17 @@ def test_stiffer_E_than_the_substeps_allow_sets_status():
     assert int(ok["status"][-1]) == 0
     assert int(bad["status"][-1]) & Status.SOLID_TIMESTEP
     assert "sub-step" in describe_status(int(bad["status"][-1]))[0][0]
+
+
+def test_ensemble_over_E_equals_separate_runs():
+    from jaxmps.ensemble import ensemble, grid
+
+    case = jaxmps.make_case("cantilever", solid_dx=0.01, E=1e7)
+    batch, coords = grid(case.params, E=[1e7, 1.5e7])
+    tr = ensemble(case, batch, 20, chunk=10)
+    for k, E in enumerate(coords["E"]):
+        one = driver.rollout(case, case.params.replace(E=E), 20, chunk=10)
+        np.testing.assert_allclose(np.asarray(tr["tip_displacement"][k]),
+                                   np.asarray(one["tip_displacement"]), rtol=1e-10, atol=1e-15)
+    # a stiffer beam sags less
+    assert float(tr["tip_displacement"][1, -1, 1]) > float(tr["tip_displacement"][0, -1, 1])

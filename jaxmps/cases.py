@@ -351,7 +351,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
 
     cfg, state = initial_state(geo.position, geo.kind, cfg, dtype)
     if geo.solid is not None:
-        state = _with_solid(state, geo.solid, dtype)
+        state = _with_solid(state, geo.solid, dtype, cfg, params)
     settings = {**{k: v for k, v in s.items() if k not in PARAM_KEYS}, **values,
                 "clamp_negative": cfg.clamp_negative, "cg_tol": cfg.cg_tol,
                 "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
@@ -374,14 +374,17 @@ def _solid_model(sol: dict, values: dict):
                       cfl_max=max(1.0, sol["cfl"]))
 
 
-def _with_solid(state: ParticleState, sol: dict, dtype) -> ParticleState:
-    from .elastic import attached, make_solid_state
+def _with_solid(state: ParticleState, sol: dict, dtype, cfg, params) -> ParticleState:
+    from .elastic import attached, make_solid_state, settle
 
     try:
         sd = make_solid_state(sol["ref"], sol["fixed"], sol["ds"], sol["attach"], dtype,
                               sol.get("velocity"))
     except ValueError as e:
         raise ConfigError(str(e)) from None
+    if sol.get("settle", 0.0) > 0:  # start at the static equilibrium under its own weight
+        sd, speed = settle(sd, cfg.solid, params, sol["settle"], sol["settle_damping"])
+        sol["settle_residual_speed"] = speed
     xa, va = attached(sd, sd.position, sd.velocity)
     sl = slice(sol["start"], sol["stop"])
     return state.replace(solid=sd, position=state.position.at[sl].set(xa.astype(dtype)),

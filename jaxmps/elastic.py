@@ -432,3 +432,30 @@ def advance(sd: SolidState, model: SolidModel, prm, force_slots):
     x, v = substeps(sd, model, prm, prm.dt, load)
     xa, va = attached(sd, x, v)
     return sd.replace(position=x, velocity=v, load=load), xa, va
+
+
+def settle(sd: SolidState, model: SolidModel, prm, duration: float, damping: float):
+    """Static equilibrium under gravity by dynamic relaxation (host-called once, at case build).
+
+    Runs the sub-steps for ``duration`` seconds with a velocity damping rate ``damping`` (1/s;
+    about twice the lowest angular frequency damps it critically), then returns the state at
+    rest at those positions: the body starts pre-stressed by its own weight instead of ringing
+    about it. Returns (SolidState, final max speed in m/s, before zeroing)."""
+    h = prm.dt / model.n_sub
+    n = max(1, int(round(float(duration) / float(h))))
+    gravity = jnp.stack([prm.gx, prm.gz]).astype(sd.position.dtype)
+    keep = jnp.exp(-damping * h)
+    fixed = sd.fixed[:, None]
+
+    @jax.jit
+    def run(sd, prm):
+        def body(_, xv):
+            x, v = xv
+            a = internal_acceleration(x, sd, model, prm) + gravity
+            v = jnp.where(fixed, 0.0, keep * (v + h * a))
+            return jnp.where(fixed, sd.ref, x + h * v), v
+        return jax.lax.fori_loop(0, n, body, (sd.position, sd.velocity))
+
+    x, v = run(sd, prm)
+    speed = float(jnp.max(jnp.sqrt(jnp.sum(v**2, axis=1))))
+    return sd.replace(position=x, velocity=jnp.zeros_like(v)), speed

@@ -263,6 +263,9 @@ REEF_KEYS: dict[str, Key] = {
     "structure_thickness": Key(0.05, lo=0.0, hi=100.0, open_lo=True, units="m", description="structure thickness"),
     "coupling": Key("conservative", type="str", choices=COUPLINGS,
                     description="fluid-structure coupling: pairwise conservative, or the study's -V grad p"),
+    "settle": Key(0.3, lo=0.0, hi=100.0, units="s",
+                  description="pre-load the structure by its own weight: damped relaxation for this "
+                              "long before t = 0 (0 = start unstressed)"),
     **SOLID_KEYS,
 }
 
@@ -305,6 +308,12 @@ def build_reef_fsi(s) -> Geometry:
     solid, image, info = _structure(s, l0, face, base, T, Hs, layers * l0 - 0.5 * l0,
                                     "bottom", s["solid_dx"], start, s["coupling"],
                                     image_x=(col0 + np.arange(n_cols)) * l0)
+    # damping rate twice the first bending frequency in vacuum (critical for that mode)
+    E = s["E"] if s["E"] is not None else 1.0e6
+    nu = s["poisson"] if s["poisson"] is not None else 0.3
+    rho = s["rho_s"] if s["rho_s"] is not None else 1000.0
+    f1 = cantilever_theory(Hs, T, E, nu, rho, s["plane"])["frequency"]
+    solid.update(settle=s["settle"], settle_damping=4 * math.pi * f1)
     probes, pinfo = _structure_probes(solid, image, start, face, base, Hs, solid["ds"], l0, 0.02)
     pos = np.concatenate([geo.position, image])
     kind = np.concatenate([geo.kind, np.full(len(image), Kind.STRUCTURE, np.int8)])

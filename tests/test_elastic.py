@@ -187,8 +187,9 @@ def test_conservative_pair_force_equals_wall_pressure_integral(ip2_hydrostatic):
 @pytest.fixture(scope="module")
 def reef_runs():
     out = {}
-    for coupling in ("conservative", "study"):
-        case = jaxmps.make_case("reef_fsi", dx=0.02, dt=2e-3, model="ip1", coupling=coupling)
+    for coupling, settle in (("conservative", 0.3), ("study", 0.0)):
+        case = jaxmps.make_case("reef_fsi", dx=0.02, dt=2e-3, model="ip1", coupling=coupling,
+                                settle=settle)
         out[coupling] = (case, driver.rollout(case, case.params, 80, chunk=40))
     return out
 
@@ -208,6 +209,21 @@ def test_reef_fsi_runs_and_conservative_forces_balance(reef_runs):
     s = case.state
     assert case.kind_counts()["structure"] == case.cfg.solid.stop - case.cfg.solid.start
     assert int(np.sum(np.asarray(s.kind) == Kind.STRUCTURE)) == case.cfg.solid.stop - case.cfg.solid.start
+
+
+def test_reef_structure_starts_preloaded_by_its_weight(reef_runs):
+    """settle > 0: the structure starts at rest, shortened by its own weight like a column with
+    free side faces in plane strain (sigma_xx = 0, eps_zz = sigma_zz (1 - nu^2) / E): top
+    displacement rho_s g H^2 (1 - nu^2) / (2 E), within 5 %; settle = 0 starts unstressed."""
+    case, _ = reef_runs["conservative"]
+    sd = case.state.solid
+    top = np.asarray(case.probes[[p.name for p in case.probes].index("tip_displacement")].indices)
+    dz = float(np.mean(np.asarray(sd.position - sd.ref)[top, 1]))
+    E, nu, H = 1.0e6, 0.3, 0.30
+    assert float(jnp.max(jnp.abs(sd.velocity))) == 0.0
+    assert abs(-dz / (1000 * 9.81 * H**2 / (2 * E / (1 - nu**2))) - 1) < 0.05
+    unsettled, _ = reef_runs["study"]
+    assert float(jnp.max(jnp.abs(unsettled.state.solid.position - unsettled.state.solid.ref))) == 0.0
 
 
 def test_reef_fsi_study_coupling_runs_with_imbalance(reef_runs):

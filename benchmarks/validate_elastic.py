@@ -103,6 +103,8 @@ def _csm3_reference():
 
 
 def csm3(results, spacings=(0.004,), t_end=10.0, out_dir="."):
+    """Turek-Hron CSM3: the flag's free length from the cylinder to point A, clamped at the
+    cylinder (three columns), plane strain St Venant-Kirchhoff as in the benchmark."""
     import jaxmps
     from jaxmps import fsi
 
@@ -119,15 +121,22 @@ def csm3(results, spacings=(0.004,), t_end=10.0, out_dir="."):
         r = {"solid_dx": ds, "across": int(round(0.02 / ds)), "n_solid": case.n_particles, "wall_s": wall}
         for comp, k in (("ux_A", 0), ("uy_A", 1)):
             o = fsi.oscillation(t, tip[:, k])
-            oref = fsi.oscillation(t_ref, ux_ref if k == 0 else uy_ref)
             tb = table[comp]
-            r[comp] = {"mean": o["mean"], "amplitude": o["amplitude"], "frequency": o["frequency"],
-                       "ref_trace": {"mean": oref["mean"], "amplitude": oref["amplitude"],
-                                     "frequency": oref["frequency"]},
+            # Turek & Hron's definitions: mean = (max + min) / 2, amplitude = (max - min) / 2,
+            # taken after the first period (the release transient)
+            late = t > 1.0 / tb["frequency_hz"]
+            ref_late = t_ref > 1.0 / tb["frequency_hz"]
+            u, ur = tip[late, k], (ux_ref if k == 0 else uy_ref)[ref_late]
+            mean, amp = 0.5 * (u.max() + u.min()), 0.5 * (u.max() - u.min())
+            r[comp] = {"mean": mean, "amplitude": amp, "frequency": o["frequency"],
+                       "ref_trace": {"mean": 0.5 * (ur.max() + ur.min()),
+                                     "amplitude": 0.5 * (ur.max() - ur.min()),
+                                     "frequency": fsi.oscillation(t_ref, ur)["frequency"]},
                        "ref_table": tb,
-                       "err_mean": o["mean"] / tb["mean"] - 1,
-                       "err_amplitude": o["amplitude"] / tb["amplitude"] - 1,
+                       "err_mean": mean / tb["mean"] - 1,
+                       "err_amplitude": amp / tb["amplitude"] - 1,
                        "err_frequency": o["frequency"] / tb["frequency_hz"] - 1}
+        np.savez(os.path.join(out_dir, f"csm3_{ds:g}.npz"), t=t, tip=tip)
         rows.append(r)
         print(f"CSM3 ds={ds}: uy mean {r['uy_A']['mean']*1e3:.2f} mm ({r['uy_A']['err_mean']:+.1%}), "
               f"amplitude {r['uy_A']['amplitude']*1e3:.2f} mm ({r['uy_A']['err_amplitude']:+.1%}), "

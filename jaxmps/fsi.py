@@ -401,5 +401,8 @@ CASES: dict[str, CaseSpec] = {
     "elastic_gate": CaseSpec(
         "elastic_gate", "Antoci et al. (2007) dam break through a rubber gate",
         GATE_KEYS, build_elastic_gate, dt=1e-4, t_end=0.4, dx_ref=0.002,
-        defaults={"E": 12.0e6, "poisson": 0.4, "rho_s": 1100.0, "dx": 0.0025}),
+        # the jet through the gate runs into the open channel and splashes: splash leaving the
+        # domain becomes ghosts (counted), as in the dam break
+        defaults={"E": 12.0e6, "poisson": 0.4, "rho_s": 1100.0, "dx": 0.0025,
+                  "out_of_domain": "remove"}),
 }

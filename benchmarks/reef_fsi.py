@@ -5,7 +5,7 @@ one vmapped ensemble over the traced paddle height ``paddle_H`` (one compilation
 coupling). Writes ``reef_fsi.json`` and the figures ``fig5_structure_pressure.png``,
 ``fig6_profiles.png``, ``fig7_forces.png``, ``fig8_shapes.png`` into ``--out``.
 
-    python benchmarks/reef_fsi.py                       # dx 0.02, dt 2e-3, 5.5 s, 5 heights
+    python benchmarks/reef_fsi.py                       # dx 0.02, dt 2e-3 (BP 1e-3), 5.5 s, 5 heights
     python benchmarks/reef_fsi.py --couplings study --models bp,ip1 --out benchmarks/results/reef_study
     python benchmarks/reef_fsi.py --plot-only benchmarks/results/reef_fsi   # figures from saved npz
 
@@ -33,14 +33,15 @@ def run(args):
 
     os.makedirs(args.out, exist_ok=True)
     heights = [float(h) for h in args.heights.split(",")]
-    n_steps = int(round(args.t_end / args.dt))
     for model in args.models.split(","):
+        dt = args.dt_bp if model == "bp" else args.dt
+        n_steps = int(round(args.t_end / dt))
         for coupling in args.couplings.split(","):
             path = os.path.join(args.out, f"{model}_{coupling}.npz")
             if os.path.exists(path) and not args.force:
                 print(f"{path} exists, skipped", flush=True)
                 continue
-            case = jaxmps.make_case("reef_fsi", dx=args.dx, dt=args.dt, model=model,
+            case = jaxmps.make_case("reef_fsi", dx=args.dx, dt=dt, model=model,
                                     coupling=coupling, H=max(heights), solid_dx=args.solid_dx)
             batch, coords = grid(case.params, paddle_H=heights)
             t0 = time.time()
@@ -174,6 +175,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=0.02)
     ap.add_argument("--dt", type=float, default=2e-3)
+    ap.add_argument("--dt-bp", type=float, default=1e-3,
+                    help="BP's time step (at 2e-3 its still-water noise breaks the run before the "
+                         "wave arrives, measured at dx 0.02)")
     ap.add_argument("--solid-dx", type=float, default=0.005)
     ap.add_argument("--t-end", type=float, default=5.5)
     ap.add_argument("--heights", default=",".join(str(h) for h in HEIGHTS))

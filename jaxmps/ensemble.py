@@ -75,7 +75,7 @@ def _compiled(cfg, model, probes, n_steps, chunk, checkpoint):
 
 
 def ensemble(case, batch: Params, n_steps: int, *, chunk: int = 50, checkpoint: bool = False,
-             devices: Sequence | None = None) -> dict[str, jax.Array]:
+             devices: Sequence | None = None, max_growth: int = 4) -> dict[str, jax.Array]:
     """Run ``case`` for every member of ``batch`` as one compiled, vmapped rollout.
 
     Args:
@@ -86,17 +86,36 @@ def ensemble(case, batch: Params, n_steps: int, *, chunk: int = 50, checkpoint: 
         under a gradient).
       devices: devices to shard the batch over (default ``jax.devices()``; one device = no
         sharding).
+      max_growth: when a member stops on a neighbour-table or cell-list overflow (capacities are
+        static inside the compiled rollout), the capacities named by the members' bits grow
+        1.5x and the whole batch runs again, as :func:`~jaxmps.driver.simulate` does per chunk;
+        at most this many times.
 
     Returns:
       dict name -> (B, n_steps, ...) arrays: every probe, the diagnostics, ``time`` and
       ``status`` per member (a nonzero status means that member stopped at that step; the
       others are unaffected).
     """
+    from .cases import regrow
+    from .state import GROWABLE
+
+    cfg, state = case.cfg, case.state
+    for attempt in range(max_growth + 1):
+        out = _run_batch(cfg, case.model, case.probes, state, batch, n_steps, chunk, checkpoint,
+                         devices)
+        bits = int(np.bitwise_or.reduce(np.asarray(out["status"])[:, -1]))
+        if not bits & GROWABLE or attempt == max_growth:
+            return out
+        cfg, state = regrow(cfg, state, bits & GROWABLE)
+    return out
+
+
+def _run_batch(cfg, model, probes, state, batch, n_steps, chunk, checkpoint, devices):
     devices = list(jax.devices() if devices is None else devices)
     b = batch_size(batch)
-    fn = _compiled(case.cfg, case.model, case.probes, n_steps, chunk, checkpoint)
+    fn = _compiled(cfg, model, probes, n_steps, chunk, checkpoint)
     if len(devices) == 1:
-        return fn(case.state, batch)
+        return fn(state, batch)
     d = len(devices)
     pad = (-b) % d
     if pad:
@@ -104,7 +123,7 @@ def ensemble(case, batch: Params, n_steps: int, *, chunk: int = 50, checkpoint: 
             lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)]), batch)
     mesh = Mesh(np.array(devices), ("ensemble",))
     sharded = jax.device_put(batch, NamedSharding(mesh, PartitionSpec("ensemble")))
-    out = fn(case.state, sharded)
+    out = fn(state, sharded)
     return jax.tree_util.tree_map(lambda a: a[:b], out) if pad else out
 
 

@@ -121,6 +121,28 @@ def test_ensemble_equals_separate_rollouts(twin):
                                    np.asarray(one["bottom_pressure"]), rtol=1e-10, atol=1e-9)
 
 
+def test_ensemble_grows_capacities_on_overflow(twin):
+    """Capacities are static inside the compiled ensemble: a member that overflows the neighbour
+    table stops with the bit, and ensemble() grows the table and runs the batch again."""
+    import dataclasses
+
+    from jaxmps.cases import _build_jit
+
+    case, _ = twin
+    rebuild_every_step = case.cfg.replace(skin=0.0)
+    cfg8 = rebuild_every_step.replace(max_neighbors=8)
+    nbr8, _ = _build_jit(case.state.position, case.state.active, cfg8)  # too narrow a table
+    small = dataclasses.replace(case, cfg=cfg8, state=case.state.replace(nbr=nbr8))
+    full = dataclasses.replace(case, cfg=rebuild_every_step)
+    batch, _ = grid(case.params, a0=[0.05, 0.1])
+    out = ensemble(small, batch, 6, chunk=6)
+    ref = ensemble(full, batch, 6, chunk=6)
+    assert np.all(np.asarray(out["status"]) == 0)
+    np.testing.assert_allclose(np.asarray(out["bottom_pressure"]),
+                               np.asarray(ref["bottom_pressure"]), rtol=1e-9, atol=1e-9)
+    assert int(np.max(np.asarray(out["max_neighbors"]))) > 8
+
+
 SHARDED = """
 import jax, numpy as np
 jax.config.update("jax_enable_x64", True)

@@ -400,7 +400,9 @@ CASES: dict[str, CaseSpec] = {
         REEF_KEYS, build_reef_fsi, dt=1e-3, t_end=5.0, dx_ref=0.01),
     "elastic_gate": CaseSpec(
         "elastic_gate", "Antoci et al. (2007) dam break through a rubber gate",
-        GATE_KEYS, build_elastic_gate, dt=1e-4, t_end=0.4, dx_ref=0.002,
+        # dt 5e-5 s at dx 0.0025 (scaled with dx): at 1e-4 s a fluid particle exceeds Courant 1 at
+        # t = 0.33 s; the tip curves at 1e-4 and 5e-5 agree to 1 mm up to then (measured)
+        GATE_KEYS, build_elastic_gate, dt=5e-5, t_end=0.4, dx_ref=0.0025,
         # the jet through the gate runs into the open channel and splashes: splash leaving the
         # domain becomes ghosts (counted), as in the dam break
         defaults={"E": 12.0e6, "poisson": 0.4, "rho_s": 1100.0, "dx": 0.0025,

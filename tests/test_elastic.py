@@ -288,3 +288,21 @@ def test_ensemble_over_E_equals_separate_runs():
                                    np.asarray(one["tip_displacement"]), rtol=1e-10, atol=1e-15)
     # a stiffer beam sags less
     assert float(tr["tip_displacement"][1, -1, 1]) > float(tr["tip_displacement"][0, -1, 1])
+
+
+def test_elastic_gate_geometry():
+    """Antoci et al. (2007): the gate's fluid image stands at the column's right face, from the
+    floor up, clamped above its 0.079 m free length; the rigid wall continues above it."""
+    case = jaxmps.make_case("elastic_gate")
+    sm, sd = case.cfg.solid, case.state.solid
+    x, kind = np.asarray(case.state.position), np.asarray(case.state.kind)
+    img = x[sm.start:sm.stop]
+    assert np.all(kind[sm.start:sm.stop] == Kind.STRUCTURE)
+    face = case.settings["gate_face"]
+    assert math.isclose(face, 0.1 + 0.5 * 0.0025)
+    assert img[:, 0].min() > face and img[:, 0].max() < face + 0.005
+    ref, fixed = np.asarray(sd.ref), np.asarray(sd.fixed)
+    free = ref[~fixed]
+    assert math.isclose(free[:, 1].max() - free[:, 1].min() + 0.001, 0.079, rel_tol=0.02)
+    assert ref[fixed, 1].min() > free[:, 1].max()  # clamped at the top
+    assert case.dt == 5e-5 and case.cfg.out_of_domain == "remove"

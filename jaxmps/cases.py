@@ -318,13 +318,15 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     # u dt / l0 stays the same; a user value is checked against the same estimate.
     dt = s["dt"] if s["dt"] is not None else spec.dt * min(1.0, l0 / spec.dx_ref)
     courant_est = geo.speed_scale * dt / l0
-    if geo.speed_scale > 0 and courant_est > s["courant_max"]:
+    # a solid-only case has no fluid: no fluid Courant or viscous limit (its sub-steps have theirs)
+    fluid = not (geo.solid is not None and geo.solid["solid_only"])
+    if fluid and courant_est > s["courant_max"]:
         raise ConfigError(
             f"dt={dt:g} s is above the stability limit for dx={l0:g} m: the Courant estimate "
             f"u dt / dx = {courant_est:.2f} (u = {geo.speed_scale:.2f} m/s) exceeds courant_max={s['courant_max']:g}; "
             f"use dt <= {s['courant_max'] * l0 / geo.speed_scale:.3g} s")
     nu = s["nu"] if s["nu"] is not None else PARAM_SPECS["nu"][0]
-    if geo.speed_scale > 0 and nu > 0 and dt > 0.25 * l0**2 / nu:
+    if fluid and nu > 0 and dt > 0.25 * l0**2 / nu:
         raise ConfigError(f"dt={dt:g} s exceeds the viscous limit 0.25 dx^2/nu = "
                           f"{0.25 * l0**2 / nu:.3g} s")
 
@@ -351,7 +353,8 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
 
     cfg, state = initial_state(geo.position, geo.kind, cfg, dtype)
     if geo.solid is not None:
-        state = _with_solid(state, geo.solid, dtype, cfg, params)
+        state, solid_info = _with_solid(state, geo.solid, dtype, cfg, params)
+        geo.info.update(solid_info)
     settings = {**{k: v for k, v in s.items() if k not in PARAM_KEYS}, **values,
                 "clamp_negative": cfg.clamp_negative, "cg_tol": cfg.cg_tol,
                 "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
@@ -370,11 +373,13 @@ def _solid_model(sol: dict, values: dict):
                           f"{values['dt']:g} s (E = {values['E']:g} Pa, solid_dx = {sol['ds']:g} m): "
                           f"reduce dt or E, or use a coarser solid_dx")
     return SolidModel(ds=sol["ds"], start=sol["start"], stop=sol["stop"], n_sub=n_sub,
-                      plane=sol["plane"], coupling=sol["coupling"], solid_only=sol["solid_only"],
-                      cfl_max=max(1.0, sol["cfl"]))
+                      plane=sol["plane"], coupling=sol["coupling"], solid_only=sol["solid_only"])
 
 
-def _with_solid(state: ParticleState, sol: dict, dtype, cfg, params) -> ParticleState:
+def _with_solid(state: ParticleState, sol: dict, dtype, cfg,
+                params) -> tuple[ParticleState, dict[str, float]]:
+    """The state with the elastic body (pre-loaded by its weight when ``sol["settle"]`` > 0) and
+    the settings it adds (``settle_residual_speed``, m/s, when settled)."""
     from .elastic import attached, make_solid_state, settle
 
     try:
@@ -382,13 +387,14 @@ def _with_solid(state: ParticleState, sol: dict, dtype, cfg, params) -> Particle
                               sol.get("velocity"))
     except ValueError as e:
         raise ConfigError(str(e)) from None
+    info = {}
     if sol.get("settle", 0.0) > 0:  # start at the static equilibrium under its own weight
-        sd, speed = settle(sd, cfg.solid, params, sol["settle"], sol["settle_damping"])
-        sol["settle_residual_speed"] = speed
+        sd, info["settle_residual_speed"] = settle(sd, cfg.solid, params, sol["settle"],
+                                                   sol["settle_damping"])
     xa, va = attached(sd, sd.position, sd.velocity)
     sl = slice(sol["start"], sol["stop"])
     return state.replace(solid=sd, position=state.position.at[sl].set(xa.astype(dtype)),
-                         velocity=state.velocity.at[sl].set(va.astype(dtype)))
+                         velocity=state.velocity.at[sl].set(va.astype(dtype))), info
 
 
 def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,

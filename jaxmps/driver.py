@@ -277,15 +277,15 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
         raise RunFileError(f"{path!r} does not describe a resumable run ({e})") from None
     cfg = case.cfg.replace(max_neighbors=ck["max_neighbors"], cell_capacity=ck["cell_capacity"])
     arr = ck["state"]
-    nbr = NeighborList(**{k[4:]: jnp.asarray(v) for k, v in arr.items() if k.startswith("nbr.")})
-    solid = None
-    if case.state.solid is not None:
-        from .elastic import SolidState
+    from .elastic import SolidState
 
-        solid = SolidState(**{k[6:]: jnp.asarray(v) for k, v in arr.items()
-                              if k.startswith("solid.")})
-    state = ParticleState(nbr=nbr, solid=solid, **{
-        k: jnp.asarray(v) for k, v in arr.items() if not k.startswith(("nbr.", "solid."))})
+    def nested(name, cls):  # the inverse of io.state_arrays' "name.field" flattening
+        fields = {k[len(name) + 1:]: jnp.asarray(v) for k, v in arr.items()
+                  if k.startswith(name + ".")}
+        return cls(**fields) if fields else None
+
+    state = ParticleState(nbr=nested("nbr", NeighborList), solid=nested("solid", SolidState), **{
+        k: jnp.asarray(v) for k, v in arr.items() if "." not in k})
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
     fr = ck["frames"]

@@ -218,23 +218,27 @@ def make_solid_state(ref: np.ndarray, fixed: np.ndarray, ds: float, attach_point
     as_ = lambda a: jnp.asarray(a, dtype)  # noqa: E731
     return SolidState(
         position=as_(ref), velocity=as_(v), load=jnp.zeros((ns, 2), dtype),
-        fw=jnp.zeros((2,), dtype), ref=as_(ref), nbr=jnp.asarray(nbr), rev=jnp.asarray(rev), r0=as_(r0), w0=as_(w0),
-        L=as_(L), fixed=jnp.asarray(fixed, bool), attach_idx=jnp.asarray(idx),
+        fw=jnp.zeros((2,), dtype), ref=as_(ref), nbr=jnp.asarray(nbr), rev=jnp.asarray(rev),
+        r0=as_(r0), w0=as_(w0), L=as_(L), fixed=jnp.asarray(fixed, bool), attach_idx=jnp.asarray(idx),
         attach_w=as_(w), attach_ref=as_(attach_points))
 
 
 # ------------------------------------------------------------------------------------------------
 # mechanics (traced)
 
-def lame(prm, plane: str):
-    """(lambda, mu) in Pa from E and nu: plane strain, or plane stress (lambda* = 2 lambda mu /
-    (lambda + 2 mu))."""
-    E, nu = prm.E, prm.poisson
+def lame_constants(E, nu, plane: str = "strain"):
+    """(lambda, mu) in Pa from E (Pa) and nu: plane strain, or plane stress (lambda* = 2 lambda mu
+    / (lambda + 2 mu)). Plain arithmetic: works on floats (host) and traced arrays alike."""
     lam = E * nu / ((1 + nu) * (1 - 2 * nu))
     mu = E / (2 * (1 + nu))
     if plane == "stress":
         lam = 2 * lam * mu / (lam + 2 * mu)
     return lam, mu
+
+
+def lame(prm, plane: str):
+    """(lambda, mu) in Pa of the traced ``Params`` (see :func:`lame_constants`)."""
+    return lame_constants(prm.E, prm.poisson, plane)
 
 
 def p_wave_speed(prm, plane: str):
@@ -326,21 +330,28 @@ def energy(x, v, sd: SolidState, model: SolidModel, prm):
     return vol * (strain + art + kin + grav)
 
 
-def substeps(sd: SolidState, model: SolidModel, prm, dt, force):
-    """Advance the solid by ``dt`` (s) in ``model.n_sub`` symplectic-Euler sub-steps with the
-    external ``force`` (Ns, 2) N/m held constant. Returns the new (position, velocity)."""
-    h = dt / model.n_sub
-    gravity = jnp.stack([prm.gx, prm.gz]).astype(sd.position.dtype)
-    ext = gravity + force / (prm.rho_s * model.ds**2)
+def _kick_drift(sd: SolidState, model: SolidModel, prm, h, n: int, ext, keep=None):
+    """``n`` symplectic-Euler sub-steps of ``h`` seconds with the external acceleration ``ext``
+    (m/s^2, broadcast to (Ns, 2)) and, if given, the velocity factor ``keep`` per sub-step
+    (damping). Returns (position, velocity)."""
     fixed = sd.fixed[:, None]
 
     def body(_, xv):
         x, v = xv
-        v = jnp.where(fixed, 0.0, v + h * (internal_acceleration(x, sd, model, prm) + ext))
+        v = v + h * (internal_acceleration(x, sd, model, prm) + ext)
+        v = jnp.where(fixed, 0.0, v if keep is None else keep * v)
         x = jnp.where(fixed, sd.ref, x + h * v)
         return x, v
 
-    return jax.lax.fori_loop(0, model.n_sub, body, (sd.position, sd.velocity))
+    return jax.lax.fori_loop(0, n, body, (sd.position, sd.velocity))
+
+
+def substeps(sd: SolidState, model: SolidModel, prm, dt, force):
+    """Advance the solid by ``dt`` (s) in ``model.n_sub`` symplectic-Euler sub-steps with the
+    external ``force`` (Ns, 2) N/m held constant. Returns the new (position, velocity)."""
+    gravity = jnp.stack([prm.gx, prm.gz]).astype(sd.position.dtype)
+    ext = gravity + force / (prm.rho_s * model.ds**2)
+    return _kick_drift(sd, model, prm, dt / model.n_sub, model.n_sub, ext)
 
 
 def attached(sd: SolidState, x, v):
@@ -366,10 +377,7 @@ def substep_courant(model: SolidModel, prm):
 def n_substeps(dt: float, ds: float, E: float, poisson: float, rho_s: float,
                plane: str = "strain", cfl: float = 0.2) -> int:
     """Sub-steps per fluid step so that dt_s c_p / ds <= cfl (host side)."""
-    lam = E * poisson / ((1 + poisson) * (1 - 2 * poisson))
-    mu = E / (2 * (1 + poisson))
-    if plane == "stress":
-        lam = 2 * lam * mu / (lam + 2 * mu)
+    lam, mu = lame_constants(E, poisson, plane)
     cp = math.sqrt((lam + 2 * mu) / rho_s)
     return max(1, int(math.ceil(dt * cp / (cfl * ds) - 1e-9)))
 
@@ -444,18 +452,8 @@ def settle(sd: SolidState, model: SolidModel, prm, duration: float, damping: flo
     h = prm.dt / model.n_sub
     n = max(1, int(round(float(duration) / float(h))))
     gravity = jnp.stack([prm.gx, prm.gz]).astype(sd.position.dtype)
-    keep = jnp.exp(-damping * h)
-    fixed = sd.fixed[:, None]
-
-    @jax.jit
-    def run(sd, prm):
-        def body(_, xv):
-            x, v = xv
-            a = internal_acceleration(x, sd, model, prm) + gravity
-            v = jnp.where(fixed, 0.0, keep * (v + h * a))
-            return jnp.where(fixed, sd.ref, x + h * v), v
-        return jax.lax.fori_loop(0, n, body, (sd.position, sd.velocity))
-
+    run = jax.jit(lambda sd, prm: _kick_drift(sd, model, prm, h, n, gravity,
+                                              keep=jnp.exp(-damping * h)))
     x, v = run(sd, prm)
     speed = float(jnp.max(jnp.sqrt(jnp.sum(v**2, axis=1))))
     return sd.replace(position=x, velocity=jnp.zeros_like(v)), speed

@@ -107,7 +107,6 @@ def ensemble(case, batch: Params, n_steps: int, *, chunk: int = 50, checkpoint: 
         if not bits & GROWABLE or attempt == max_growth:
             return out
         cfg, state = regrow(cfg, state, bits & GROWABLE)
-    return out
 
 
 def _run_batch(cfg, model, probes, state, batch, n_steps, chunk, checkpoint, devices):

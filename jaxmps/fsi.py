@@ -14,9 +14,10 @@ import math
 import numpy as np
 
 from . import boundaries
-from .cases import CaseSpec, Geometry, _layers, _nearest
+from .cases import CaseSpec, Geometry, _layers
 from .elastic import COUPLINGS, RE_SOLID, rectangle
-from .flume import GAUGE_WH, KEYS as FLUME_KEYS, build_solitary_wave
+from .flume import KEYS as FLUME_KEYS, _stroke, build_solitary_wave, default_stroke
+from .params import PARAM_SPECS
 from .probes import (BodyShape, LoadProfile, ParticlePressure, PressureProfile, StructureForce,
                      TipDisplacement, sensor_weights)
 from .state import Kind
@@ -32,6 +33,32 @@ SOLID_KEYS: dict[str, Key] = {
                      description="elastic sub-step Courant number dt_s c_p / solid_dx (sets the "
                                  "sub-step count; stable up to 1.0)"),
 }
+
+
+def _across(thickness: float, ds: float, what: str) -> tuple[int, float]:
+    """(particles across ``thickness``, the spacing that fits them exactly), m.
+
+    Raises:
+      ConfigError: fewer than two particles across (the correction matrix needs two)."""
+    n = int(round(thickness / ds))
+    if n < 2:
+        raise ConfigError(f"solid_dx={ds:g} m gives {n} particle(s) across the {thickness:g} m "
+                          f"{what}: need at least 2 (10 for ~2 % accuracy)")
+    return n, thickness / n
+
+
+def _value(s, name: str, default: float | None = None) -> float:
+    """A Params leaf's value for a case: the user's, else ``default``, else the global default."""
+    if s[name] is not None:
+        return s[name]
+    return PARAM_SPECS[name][0] if default is None else default
+
+
+def _solid(ref, fixed, ds, start, attach, s, coupling, solid_only, velocity=None) -> dict:
+    """What ``make_case`` needs to build the body (:func:`jaxmps.cases._with_solid`)."""
+    return {"ref": ref, "fixed": fixed, "ds": ds, "start": start, "stop": start + len(attach),
+            "attach": attach, "velocity": velocity, "plane": s["plane"], "coupling": coupling,
+            "solid_only": solid_only, "cfl": s["solid_cfl"]}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -106,9 +133,7 @@ def _solid_only(ref, fixed, ds, s, probes, info, velocity=None, params=None) -> 
     lo = ref.min(axis=0) - 0.5 * np.ptp(ref, axis=0).max() - 10 * ds
     hi = ref.max(axis=0) + 0.5 * np.ptp(ref, axis=0).max() + 10 * ds
     kind = np.full(len(ref), Kind.STRUCTURE, np.int8)
-    solid = {"ref": ref, "fixed": fixed, "ds": ds, "start": 0, "stop": len(ref), "attach": ref,
-             "velocity": velocity, "plane": s["plane"], "coupling": "conservative",
-             "solid_only": True, "cfl": s["solid_cfl"]}
+    solid = _solid(ref, fixed, ds, 0, ref, s, "conservative", True, velocity)
     return Geometry(ref, kind, tuple(probes), tuple(lo), tuple(hi), 0.0, info,
                     params=params or {}, solid=solid, l0=ds)
 
@@ -118,20 +143,15 @@ def _end_column(ref, x):
 
 
 def build_cantilever(s) -> Geometry:
-    L, T, ds = s["length"], s["thickness"], s["solid_dx"]
-    n_across = int(round(T / ds))
-    if n_across < 2:
-        raise ConfigError(f"solid_dx={ds:g} m gives {n_across} particle(s) across the "
-                          f"{T:g} m thickness: need at least 2 (10 for ~2 % accuracy)")
-    ds = T / n_across
+    L, T = s["length"], s["thickness"]
+    n_across, ds = _across(T, s["solid_dx"], "thickness")
     n_clamp = int(math.ceil(RE_SOLID))
     ref = rectangle(-n_clamp * ds, -T / 2, L + n_clamp * ds, T, ds)
     fixed = ref[:, 0] < 0
     tip = _end_column(ref, ref[:, 0].max())
     params = {}
     if s["E"] is None:  # E giving a tip deflection of 1 % of L (cases.md)
-        nu = s["poisson"] if s["poisson"] is not None else 0.3
-        rho = s["rho_s"] if s["rho_s"] is not None else 1000.0
+        nu, rho = _value(s, "poisson"), _value(s, "rho_s")
         Ep = 1.5 * rho * G * L**3 / (0.01 * T**2)
         params["E"] = Ep * (1 - nu**2) if s["plane"] == "strain" else Ep
     probes = [TipDisplacement("tip_displacement", tip, description=(
@@ -143,17 +163,12 @@ def build_cantilever(s) -> Geometry:
 
 
 def build_oscillating_plate(s) -> Geometry:
-    L, T, ds = s["length"], s["thickness"], s["solid_dx"]
-    n_across = int(round(T / ds))
-    if n_across < 2:
-        raise ConfigError(f"solid_dx={ds:g} m gives {n_across} particle(s) across the plate")
-    ds = T / n_across
+    L, T = s["length"], s["thickness"]
+    n_across, ds = _across(T, s["solid_dx"], "plate")
     n_clamp = int(round(0.25 * L / ds))  # clamped over an extra L/4 (Gray et al.)
     ref = rectangle(-n_clamp * ds, -T / 2, L + n_clamp * ds, T, ds)
     fixed = ref[:, 0] < 0
-    E = s["E"] if s["E"] is not None else 2.0e6
-    nu = s["poisson"] if s["poisson"] is not None else 0.3975
-    rho = s["rho_s"] if s["rho_s"] is not None else 1000.0
+    E, nu, rho = _value(s, "E", 2.0e6), _value(s, "poisson", 0.3975), _value(s, "rho_s")
     th = plate_theory(L, T, E, nu, rho, s["V_f"])
     vel = np.zeros_like(ref)
     vel[:, 1] = np.where(fixed, 0.0, s["V_f"] * th["c0"] * plate_mode(np.maximum(ref[:, 0], 0), L))
@@ -180,20 +195,11 @@ def _structure(s, l0, face_x, base_z, width, height, clamp, fixed_side: str, ds,
     (clamped above, ``"top"``). Its fluid-lattice image: the lattice nodes inside the box, or in
     the columns ``image_x`` (m) when given (a body whose thickness is not a whole number of
     fluid spacings keeps its true thickness in the solid; the fluid sees whole columns)."""
-    n_across = int(round(width / ds))
-    if n_across < 2:
-        raise ConfigError(f"solid_dx={ds:g} m gives {n_across} particle(s) across the "
-                          f"{width:g} m structure: need at least 2 (10 for ~2 % accuracy)")
-    ds = width / n_across
+    n_across, ds = _across(width, ds, "structure")
     n_clamp = max(int(math.ceil(RE_SOLID)), int(math.ceil(clamp / ds - 1e-9)))
-    if fixed_side == "bottom":
-        z0, fixed_below = base_z - n_clamp * ds, base_z
-        ref = rectangle(face_x, z0, width, height + n_clamp * ds, ds)
-        fixed = ref[:, 1] < fixed_below
-    else:
-        z0 = base_z
-        ref = rectangle(face_x, z0, width, height + n_clamp * ds, ds)
-        fixed = ref[:, 1] > base_z + height
+    z0 = base_z - n_clamp * ds if fixed_side == "bottom" else base_z
+    ref = rectangle(face_x, z0, width, height + n_clamp * ds, ds)
+    fixed = ref[:, 1] < base_z if fixed_side == "bottom" else ref[:, 1] > base_z + height
     top = z0 + height + n_clamp * ds
     if image_x is None:
         i = np.arange(int(math.ceil(face_x / l0 - 1e-9)),
@@ -204,15 +210,12 @@ def _structure(s, l0, face_x, base_z, width, height, clamp, fixed_side: str, ds,
     image = np.stack([X.ravel(), Z.ravel()], axis=1)
     if len(image) == 0:
         raise ConfigError(f"the {width:g} m structure is thinner than the fluid spacing dx={l0:g} m")
-    solid = {"ref": ref, "fixed": fixed, "ds": ds, "start": start, "stop": start + len(image),
-             "attach": image, "velocity": None, "plane": s["plane"], "coupling": coupling,
-             "solid_only": False, "cfl": s["solid_cfl"]}
-    return solid, image, {"solid_dx_built": ds, "n_across": n_across, "n_solid": len(ref),
+    return _solid(ref, fixed, ds, start, image, s, coupling, False), {"solid_dx_built": ds, "n_across": n_across, "n_solid": len(ref),
                           "n_structure_image": len(image), "clamp_rows": n_clamp}
 
 
-def _structure_probes(solid, image, start, face_x, base_z, height, ds, l0, z_sensor):
-    ref, fixed = solid["ref"], solid["fixed"]
+def _structure_probes(solid, base_z, z_sensor):
+    ref, fixed, image, start, ds = (solid[k] for k in ("ref", "fixed", "attach", "start", "ds"))
     face_col = np.nonzero(np.isclose(image[:, 0], image[:, 0].min()))[0]
     face_col = face_col[np.argsort(image[face_col, 1])]
     wet = face_col[image[face_col, 1] > base_z - 1e-9]
@@ -287,9 +290,9 @@ def build_reef_fsi(s) -> Geometry:
     if face <= 0 or face + n_cols * l0 >= L - l0:
         raise ConfigError(f"structure_x={xs:g} m with thickness {T:g} m is outside the flume "
                           f"(0, {L:g}) m: place the structure inside it, clear of the end wall")
-    from .wavemaker import solitary_constants
-    stroke = (solitary_constants(s["H"], s["h"], G)[2] if s["paddle_law"] == "goring"
-              else (s["A"] or 0.0))
+    # the paddle's travel: the flume's own stroke of the law (its default A when unset)
+    stroke = _stroke({**s, "A": s["A"] if s["A"] is not None else default_stroke(s["H"], s["h"])[0]},
+                     s["H"], s["h"])
     if face <= stroke + 4 * l0:
         raise ConfigError(f"structure_x={xs:g} m intersects the paddle's travel (stroke "
                           f"{stroke:.3f} m): move the structure further from the wave-maker")
@@ -305,16 +308,15 @@ def build_reef_fsi(s) -> Geometry:
 
     geo = build_solitary_wave(s, exclude=exclude)
     start = len(geo.position)
-    solid, image, info = _structure(s, l0, face, base, T, Hs, layers * l0 - 0.5 * l0,
-                                    "bottom", s["solid_dx"], start, s["coupling"],
-                                    image_x=(col0 + np.arange(n_cols)) * l0)
+    solid, info = _structure(s, l0, face, base, T, Hs, layers * l0 - 0.5 * l0,
+                             "bottom", s["solid_dx"], start, s["coupling"],
+                             image_x=(col0 + np.arange(n_cols)) * l0)
+    image = solid["attach"]
     # damping rate twice the first bending frequency in vacuum (critical for that mode)
-    E = s["E"] if s["E"] is not None else 1.0e6
-    nu = s["poisson"] if s["poisson"] is not None else 0.3
-    rho = s["rho_s"] if s["rho_s"] is not None else 1000.0
-    f1 = cantilever_theory(Hs, T, E, nu, rho, s["plane"])["frequency"]
+    f1 = cantilever_theory(Hs, T, _value(s, "E"), _value(s, "poisson"), _value(s, "rho_s"),
+                           s["plane"])["frequency"]
     solid.update(settle=s["settle"], settle_damping=4 * math.pi * f1)
-    probes, pinfo = _structure_probes(solid, image, start, face, base, Hs, solid["ds"], l0, 0.02)
+    probes, pinfo = _structure_probes(solid, base, 0.02)
     pos = np.concatenate([geo.position, image])
     kind = np.concatenate([geo.kind, np.full(len(image), Kind.STRUCTURE, np.int8)])
     geo.info.update(info)
@@ -357,8 +359,9 @@ def build_elastic_gate(s) -> Geometry:
     face = boundaries.nodes(cw, l0) * l0 + 0.5 * l0
     base = 0.5 * l0
     start = len(fluid)
-    solid, image, info = _structure(s, l0, face, base, gt, gl, 3 * s["solid_dx"], "top",
-                                    s["solid_dx"], start, s["coupling"])
+    solid, info = _structure(s, l0, face, base, gt, gl, 3 * s["solid_dx"], "top",
+                             s["solid_dx"], start, s["coupling"])
+    image = solid["attach"]
     top_img = image[:, 1].max()
     cols = np.unique(image[:, 0])
     zs = np.arange(int(round(top_img / l0)) + 1, boundaries.nodes(th, l0) + 1) * l0

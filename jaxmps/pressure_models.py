@@ -81,7 +81,6 @@ class PressureModel(Strategy):
         return ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad, phi_i=p_hat,
                             dim=ctx.cfg.dim)
 
-
     def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         """(N, K) Pa: the antisymmetric pair coefficient c_ij = p_i + p_j of the gradient.
 

@@ -45,15 +45,24 @@ def _masks(state: ParticleState):
     return fluid, member
 
 
+def _advance_solid(sd, prm: Params, cfg: StaticConfig, force, status):
+    """The elastic body's sub-steps for one step under the slot forces ``force`` (N, 2) N/m,
+    with the sub-step stability check (E and rho_s are traced, the sub-step count is static).
+    Returns (SolidState, structure-particle positions, velocities, status)."""
+    sd, xa, va = elastic.advance(sd, cfg.solid, prm, force)
+    status = set_status(status, Status.SOLID_TIMESTEP,
+                        elastic.substep_courant(cfg.solid, prm) > cfg.solid.cfl_max)
+    return sd, xa, va, status
+
+
 def solid_step(state: ParticleState, prm: Params, cfg: StaticConfig) -> ParticleState:
     """A step of a case with no fluid: the elastic body alone (its particles are the slots)."""
-    sm, sd = cfg.solid, state.solid
+    sm = cfg.solid
     with jax.named_scope("structure"):
-        sd, xa, va = elastic.advance(sd, sm, prm, jnp.zeros_like(state.position))
+        sd, xa, va, status = _advance_solid(state.solid, prm, cfg,
+                                            jnp.zeros_like(state.position), state.status)
     sl = slice(sm.start, sm.stop)
     x, u = state.position.at[sl].set(xa), state.velocity.at[sl].set(va)
-    status = set_status(state.status, Status.SOLID_TIMESTEP,
-                        elastic.substep_courant(sm, prm) > sm.cfl_max)
     status = set_status(status, Status.NONFINITE,
                         ~(jnp.all(jnp.isfinite(sd.position)) & jnp.all(jnp.isfinite(sd.velocity))))
     return state.replace(position=x, velocity=u, solid=sd, time=state.time + prm.dt,
@@ -183,11 +192,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         with jax.named_scope("structure"):
             force, fw = elastic.fluid_load(ctx, model, p, grad_p, fluid, structure,
                                            cfg.solid.coupling)
-            solid, xa, va = elastic.advance(state.solid, cfg.solid, prm, force)
+            solid, xa, va, status = _advance_solid(state.solid, prm, cfg, force, status)
             solid = solid.replace(fw=fw)
             x_new = x_new.at[cfg.solid.start:cfg.solid.stop].set(xa)
-            status = set_status(status, Status.SOLID_TIMESTEP,
-                                elastic.substep_courant(cfg.solid, prm) > cfg.solid.cfl_max)
 
     with jax.named_scope("diagnostics"):
         pairs_new = ops.make_pairs(x_new, nbr, state.active)

@@ -48,6 +48,8 @@ def main(argv=None):
     ap.add_argument("--t0", type=float, default=0.0, help="simulated time to skip before timing, s")
     ap.add_argument("--chunk", type=int, default=50)
     ap.add_argument("--float32", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="any case key, e.g. --set preconditioner=two_level")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 
@@ -64,6 +66,7 @@ def main(argv=None):
     kw = {"dx": args.dx, "model": args.model}
     if args.dt:
         kw["dt"] = args.dt
+    kw.update(item.split("=", 1) for item in args.set)  # strings: make_case parses them
     case = jaxmps.make_case("dam_break", **kw)
     cfg, prm = case.cfg, case.params
     chunk = solver.make_chunk(cfg, case.model, case.probes, args.chunk)
@@ -111,12 +114,13 @@ def main(argv=None):
         "compile_plus_first_chunk_s": compile_s, "timed_steps": steps,
         "ms_per_step": ms_step, "s_per_simulated_s": ms_step * 1e-3 / case.dt,
         "cg_iterations_per_step": cg, "particle_steps_per_s": n * steps / wall,
-        "max_neighbors": cfg.max_neighbors,
+        "max_neighbors": cfg.max_neighbors, "preconditioner": cfg.preconditioner,
+        "cg_tol": cfg.cg_tol,
         "phases_ms": {"neighbour_build": 1e3 * t_build, "matvec": 1e3 * t_matvec,
                       "cg_estimate": 1e3 * t_matvec * cg, "single_step_jit": 1e3 * t_step},
     }
     out = args.out or os.path.join(os.path.dirname(__file__), "results",
-                                   f"dam_break_{args.model}_{args.dx:g}.json")
+                                   f"dam_break_{args.model}_{args.dx:g}_{cfg.preconditioner}.json")
     os.makedirs(os.path.dirname(out), exist_ok=True)
     with open(out, "w") as f:
         json.dump(res, f, indent=2)

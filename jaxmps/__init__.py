@@ -12,6 +12,10 @@ Public surface::
 """
 __version__ = "0.1.0"
 
+from .runtime import limit_blas_threads  # noqa: E402
+
+limit_blas_threads()  # before any compiled step runs: see jaxmps/runtime.py
+
 from . import calibration, ensemble, io  # noqa: E402
 from .cases import CASES, Case, case_keys, make_case  # noqa: E402
 from .config import StaticConfig, lattice_reference  # noqa: E402

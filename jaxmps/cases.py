@@ -83,6 +83,10 @@ SOLVER_KEYS: dict[str, Key] = {
     "max_neighbors": Key(0, type="int", lo=0, hi=4096, description="neighbour table width K (0 = auto)"),
     "cell_capacity": Key(0, type="int", lo=0, hi=4096, description="particles per row of three cells in the cell list (0 = auto)"),
     "cg_tol": Key(0.0, lo=0.0, hi=0.1, description="CG relative residual (0 = 1e-8 in float64, 1e-5 in float32)"),
+    "preconditioner": Key("jacobi", type="str", choices=("jacobi", "two_level", "additive"),
+                          description="CG preconditioner (two_level: Jacobi smoothing + coarse aggregates)"),
+    "coarse_cell": Key(4.0, lo=1.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner"),
+    "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.5x those of the initial layout)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
     "courant_max": Key(1.0, lo=0.0, hi=5.0, open_lo=True,
                        description="Courant number max|u| dt/dx at which the run stops (also the a-priori limit)"),
@@ -340,6 +344,8 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         collision=s["collision"],
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
+        preconditioner=s["preconditioner"], coarse_cell=s["coarse_cell"],
+        coarse_capacity=s["coarse_capacity"] or _coarse_capacity(geo, l0 * s["coarse_cell"]),
         out_of_domain=s["out_of_domain"], motions=geo.motions)
 
     values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
@@ -361,6 +367,16 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
                 **geo.info}
     return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
                 settings=settings, t_end=spec.t_end, overrides=dict(overrides))
+
+
+def _coarse_capacity(geo: "Geometry", cell: float) -> int:
+    """1.5x the aggregates (cells of side ``cell``, m) that the initial fluid and wall particles
+    occupy, in multiples of 32: room for the flow to spread over more cells. Rows beyond it get
+    no coarse correction (the preconditioner only weakens)."""
+    keep = np.isin(geo.kind, (Kind.FLUID, Kind.WALL, Kind.STRUCTURE))
+    c = np.floor((geo.position[keep] - np.asarray(geo.domain_lo)) / cell).astype(np.int64)
+    n_occ = len(np.unique(c[:, 0] + (c[:, 1] << 32)))
+    return int(32 * math.ceil(1.5 * n_occ / 32))
 
 
 def _solid_model(sol: dict, values: dict):

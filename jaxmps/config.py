@@ -58,7 +58,8 @@ class StaticConfig:
         codes do with splash thrown out of an open tank.
       preconditioner: ``"jacobi"`` or ``"two_level"`` (:func:`jaxmps.ppe.two_level`).
       coarse_cell: aggregate size of the two-level preconditioner, in units of l0.
-      coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold.
+      coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold (the coarse
+        matrix is dense: its Cholesky factorisation costs ~capacity^3 / 3 flops per step).
       motions: prescribed wall motions (:class:`jaxmps.wavemaker.Motion` strategies, e.g. a
         piston paddle); empty for fixed walls, which leaves the step exactly as before.
       solid: the elastic body (:class:`jaxmps.elastic.SolidModel`: slots, sub-steps, plane,
@@ -113,6 +114,16 @@ class StaticConfig:
         h = self.coarse_cell * self.l0
         return tuple(int(math.ceil((hi - lo) / h)) + 1
                      for lo, hi in zip(self.domain_lo, self.domain_hi))
+
+    @property
+    def ppe_width(self) -> int:
+        """Columns of the packed PPE table (:func:`jaxmps.ppe.compact`): the inner-inner pairs
+        within the Laplacian radius, sized with the neighbour table so that growing
+        ``max_neighbors`` grows it (auto sizes: 1.2x the lattice count N0 at re_lap)."""
+        n_lap = lattice_reference(self.re_lap, self.dim)["N0"]
+        n_cut = lattice_reference(self.cutoff / self.l0, self.dim)["N0"]
+        w = int(4 * math.ceil(0.92 * self.max_neighbors * n_lap / max(n_cut, 1.0) / 4))
+        return min(self.max_neighbors, max(w, 4))
 
     def reference(self, which: str) -> dict[str, float]:
         """Lattice n0 / lambda / N0 for ``which`` in {"pnd", "grad", "lap"}."""

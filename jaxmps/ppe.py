@@ -72,6 +72,38 @@ def assemble_system(idx, w_lap, inner, member, rhs, rho, alpha, dt, a_lap,
                      rhs=jnp.where(inner, rhs, 0.0))
 
 
+def compact(system: PPESystem, width: int) -> tuple[PPESystem, jax.Array]:
+    """The same system with its off-diagonal entries packed into ``width`` columns.
+
+    A CG iteration is dominated by the matvec's gather over the table, whose cost is
+    proportional to the table width; most of the neighbour table (built at the largest radius
+    plus the skin) holds pairs that are not inner-inner pairs within the Laplacian radius.
+    Packing once per step makes every matvec gather only those (measured at dx = 0.01: 48
+    columns -> 36, matvec -25 %). Entries keep their row order; the gradient flows through the
+    packed coefficients (a gather of the original table).
+
+    Args:
+      system: the assembled PPE, (N, K) tables.
+      width: static number of columns to keep.
+
+    Returns:
+      (system with (N, width) tables, overflow): ``overflow`` is True when some row has more
+      than ``width`` nonzero entries (the packed system would then be wrong: the caller sets a
+      status bit and the driver grows the capacity).
+    """
+    n, k = system.idx.shape
+    keep = system.offdiag != 0
+    csum = jax.lax.associative_scan(jnp.add, keep.astype(jnp.int32), axis=1)
+    slot = jnp.minimum(jnp.where(keep, csum - 1, width), width)
+    flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (width + 1) + slot).ravel()
+    cols = jnp.broadcast_to(jnp.arange(k, dtype=jnp.int32), (n, k)).ravel()
+    col = jnp.full((n * (width + 1),), k, jnp.int32).at[flat].set(cols, mode="drop")
+    col = col.reshape(n, width + 1)[:, :width]  # column k = the padding appended below
+    idx = jnp.take_along_axis(jnp.pad(system.idx, ((0, 0), (0, 1)), constant_values=n), col, 1)
+    off = jnp.take_along_axis(jnp.pad(system.offdiag, ((0, 0), (0, 1))), col, 1)
+    return dataclasses.replace(system, idx=idx, offdiag=off), jnp.max(csum[:, -1]) > width
+
+
 def dense_matrix(system: PPESystem):
     """Assemble A as a dense numpy array (tests and small-system checks only)."""
     import numpy as np
@@ -107,21 +139,21 @@ def pcg(matvec, b, x0, precond, tol, maxiter):
     thresh2 = (tol * bnorm) ** 2
 
     def cond(carry):
-        _, r, _, _, k = carry
-        return (jnp.vdot(r, r) > thresh2) & (k < maxiter)
+        return (carry[4] > thresh2) & (carry[5] < maxiter)
 
-    def body(carry):
-        x, r, p, rz, k = carry
+    def body(carry):  # |r|^2 for the stopping test is computed beside r.z (no extra pass)
+        x, r, p, rz, _, k = carry
         ap = matvec(p)
         alpha = rz / jnp.maximum(jnp.vdot(p, ap), tiny)
         x = x + alpha * p
         r = r - alpha * ap
         z = precond(r)
-        rz_new = jnp.vdot(r, z)
+        rz_new, rr = jnp.vdot(r, z), jnp.vdot(r, r)
         p = z + (rz_new / jnp.maximum(rz, tiny)) * p
-        return x, r, p, rz_new, k + 1
+        return x, r, p, rz_new, rr, k + 1
 
-    x, r, _, _, k = jax.lax.while_loop(cond, body, (x0, r0, z0, rz0, jnp.int32(0)))
+    carry = (x0, r0, z0, rz0, jnp.vdot(r0, r0), jnp.int32(0))
+    x, r, _, _, _, k = jax.lax.while_loop(cond, body, carry)
     res_vec = b - matvec(x)
     res = jnp.sqrt(jnp.vdot(res_vec, res_vec)) / jnp.maximum(bnorm, tiny)
     return x, k, jnp.where(bnorm > 0, res, 0.0)
@@ -135,8 +167,9 @@ def jacobi(system: PPESystem):
 
 def aggregates(position, inner, cell: float, lo, shape, capacity: int):
     """Aggregate index of every inner row: the square cell of side ``cell`` (m) it lies in,
-    numbered compactly among occupied cells. Non-inner rows (and cells beyond ``capacity``)
-    get index ``capacity`` (no coarse correction).
+    numbered compactly among occupied cells (a scan over the coarse grid's occupancy, no sort).
+    Non-inner rows (and cells beyond ``capacity``) get index ``capacity`` (no coarse
+    correction: the preconditioner stays symmetric positive definite, only weaker).
 
     Returns:
       (agg (N,) int32, n_occupied () int32).
@@ -145,17 +178,18 @@ def aggregates(position, inner, cell: float, lo, shape, capacity: int):
     c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
     big = shape[0] * shape[1]
     raw = jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], big)
-    uniq = jnp.unique(raw, size=capacity + 1, fill_value=big)
-    agg = jnp.searchsorted(uniq, raw).astype(jnp.int32)
-    agg = jnp.where(inner & (agg < capacity), agg, capacity)
-    return agg, jnp.sum(uniq < big).astype(jnp.int32)
+    occupied = jnp.zeros(big + 1, jnp.int32).at[raw].set(1)[:big]
+    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
+    agg = jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw]
+    agg = jnp.where(inner & (agg < capacity), agg, capacity).astype(jnp.int32)
+    return agg, jnp.sum(occupied)
 
 
 def two_level(system: PPESystem, agg: jax.Array, capacity: int, omega: float = 2.0 / 3.0,
               additive: bool = False):
     """Symmetric two-level preconditioner: damped-Jacobi pre-smoothing, an exact coarse
     correction on aggregates (piecewise-constant prolongation P, coarse matrix P^T A P
-    factorised by Cholesky), damped-Jacobi post-smoothing (``performance.md``: the iteration
+    inverted through its Cholesky factor), damped-Jacobi post-smoothing (``performance.md``: the iteration
     count then barely grows with resolution). Costs two extra matvecs per CG iteration.
 
     Args:
@@ -173,11 +207,11 @@ def two_level(system: PPESystem, agg: jax.Array, capacity: int, omega: float = 2
     ac = ac[:nc, :nc]
     empty = jnp.diagonal(ac) <= 0
     ac = ac + jnp.diag(jnp.where(empty, 1.0, 0.0))
-    chol = jnp.linalg.cholesky(ac)
+    chol = jnp.linalg.cholesky(ac)  # (an explicit inverse, cho_solve on the identity, measured
+    # 15 ms per step inside the compiled step at nc = 256 against ~0.3 ms per CG iteration here)
 
     def coarse(r):
-        rc = jax.ops.segment_sum(r, agg, nc + 1)[:nc]
-        y = jax.scipy.linalg.cho_solve((chol, True), rc)
+        y = jax.scipy.linalg.cho_solve((chol, True), jax.ops.segment_sum(r, agg, nc + 1)[:nc])
         return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
 
     if additive:  # M^-1 = D^-1 + P Ac^-1 P^T: one matvec per CG iteration, more iterations

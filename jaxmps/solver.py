@@ -166,12 +166,15 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
         system = ppe.assemble_system(pairs.idx, w_lap, inner, member, model.source(ctx), rho,
                                      prm.alpha, dt, a_lap, model.diag_scale(ctx))
+        system, packed_over = ppe.compact(system, cfg.ppe_width)
+        status = set_status(status, Status.NEIGHBOR_OVERFLOW, packed_over)
         precond = None
-        if cfg.preconditioner == "two_level":
+        if cfg.preconditioner in ("two_level", "additive"):
             frozen = jax.lax.stop_gradient(system)
             agg, _ = ppe.aggregates(jax.lax.stop_gradient(x_star), inner, cfg.coarse_cell * cfg.l0,
                                     cfg.domain_lo, cfg.coarse_shape, cfg.coarse_capacity)
-            precond = ppe.two_level(frozen, agg, cfg.coarse_capacity)
+            precond = ppe.two_level(frozen, agg, cfg.coarse_capacity,
+                                    additive=cfg.preconditioner == "additive")
         p, iters, res = ppe.solve(system, state.pressure, cfg.cg_tol, cfg.cg_maxiter, precond)
         not_conv = ((res > cfg.cg_tol) & (iters >= cfg.cg_maxiter)) | ~jnp.isfinite(res)
         status = set_status(status, Status.CG_NOT_CONVERGED, not_conv)

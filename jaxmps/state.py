@@ -61,7 +61,8 @@ class Status(enum.IntFlag):
 
 STATUS_MESSAGES = {
     Status.NEIGHBOR_OVERFLOW: (
-        "neighbour overflow: a particle has more neighbours than the neighbour table holds",
+        "neighbour overflow: a particle has more neighbours than the neighbour table holds "
+        "(or than its packed Laplacian part for the pressure solve, `StaticConfig.ppe_width`)",
         "the driver grows `max_neighbors` automatically; set it larger (--set max_neighbors=N) "
         "if growth is disabled or memory ran out",
     ),

@@ -63,3 +63,47 @@ def test_cg_non_convergence_is_visible(system):
     sys_, _ = system
     _, iters, res = ppe.solve(sys_, jnp.zeros_like(sys_.rhs), 1e-12, 3)
     assert int(iters) == 3 and float(res) > 1e-6
+
+
+def test_packed_system_is_the_same_matrix(system):
+    """compact() keeps exactly the nonzero off-diagonal entries in fewer columns, and says when
+    a row does not fit."""
+    sys_, _ = system
+    width = int(np.max(np.sum(np.asarray(sys_.offdiag) != 0, axis=1)))
+    packed, over = ppe.compact(sys_, width)
+    assert packed.idx.shape[1] == width < sys_.idx.shape[1] and not bool(over)
+    np.testing.assert_array_equal(ppe.dense_matrix(packed), ppe.dense_matrix(sys_))
+    _, over = ppe.compact(sys_, width - 1)
+    assert bool(over)
+    # the gradient of a matvec through the packed coefficients equals the unpacked one
+    v = jnp.asarray(np.random.default_rng(2).standard_normal(sys_.diag.shape[0]))
+    g = jax.grad(lambda o: jnp.sum(ppe.compact(sys_.__class__(
+        sys_.idx, o, sys_.diag, sys_.inner, sys_.rhs), width)[0].matvec(v) ** 2))(sys_.offdiag)
+    g_ref = jax.grad(lambda o: jnp.sum(sys_.__class__(
+        sys_.idx, o, sys_.diag, sys_.inner, sys_.rhs).matvec(v) ** 2))(sys_.offdiag)
+    nz = np.asarray(sys_.offdiag) != 0  # (zero entries are masked pairs: no gradient there)
+    np.testing.assert_allclose(np.asarray(g)[nz], np.asarray(g_ref)[nz], rtol=1e-12, atol=0)
+    assert np.all(np.asarray(g)[~nz] == 0)
+
+
+@pytest.mark.parametrize("additive", [False, True])
+def test_two_level_preconditioner_solves_with_fewer_iterations(system, hydro_case, additive):
+    """The aggregation preconditioner (performance.md) gives the same solution as Jacobi-PCG
+    in fewer iterations; aggregates number the occupied cells 0..n-1 with no gaps."""
+    sys_, inner = system
+    cfg = hydro_case.cfg
+    x = hydro_case.state.position
+    cap = 128
+    agg, n_occ = ppe.aggregates(x, inner, 4 * cfg.l0, cfg.domain_lo, cfg.coarse_shape, cap)
+    agg_in = np.asarray(agg)[np.asarray(inner)]
+    assert 0 < int(n_occ) <= cap
+    np.testing.assert_array_equal(np.unique(agg_in), np.arange(int(n_occ)))
+    assert np.all(np.asarray(agg)[~np.asarray(inner)] == cap)
+    zero = jnp.zeros_like(sys_.rhs)
+    p_j, it_j, _ = ppe.solve(sys_, zero, 1e-10, 2000)
+    pc = ppe.two_level(sys_, agg, cap, additive=additive)
+    p_t, it_t, res_t = ppe.solve(sys_, zero, 1e-10, 2000, pc)
+    assert float(res_t) <= 1e-10 * 1.01
+    np.testing.assert_allclose(np.asarray(p_t), np.asarray(p_j), rtol=1e-6,
+                               atol=1e-8 * float(jnp.max(jnp.abs(p_j))))
+    assert int(it_t) < 0.6 * int(it_j)

@@ -1,0 +1,93 @@
+"""Benchmark: cost per step of every pressure model, relative to BP, on the same case and Δt.
+
+Cases: the study's dam break at dx = 0.01 (timed from ``--t0-dam`` = 0.2 s, the surge and
+impact) and the reef with the elastic structure (``reef_fsi``, dx = 0.02, its sub-steps
+included; timed after ``--warm`` steps of wave generation). One process, models interleaved
+case by case, so the ratios compare like with like; writes ``benchmarks/results/models.json``.
+
+    python benchmarks/models.py [--steps 200] [--cases dam_break reef_fsi]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SETUPS = {"dam_break": {"dx": 0.01}, "reef_fsi": {"dx": 0.02}}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="+", default=list(SETUPS), choices=list(SETUPS))
+    ap.add_argument("--models", nargs="+", default=["bp", "ip1", "ip2"])
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--chunk", type=int, default=50)
+    ap.add_argument("--warm", type=int, default=100, help="reef: steps before timing")
+    ap.add_argument("--t0-dam", type=float, default=0.2)
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "models.json"))
+    args = ap.parse_args(argv)
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxmps
+    from jaxmps import solver
+
+    rows = []
+    for name in args.cases:
+        dt = None
+        for model in args.models:
+            kw = dict(SETUPS[name], model=model)
+            if dt is not None:
+                kw["dt"] = dt  # every model at the first model's time step
+            case = jaxmps.make_case(name, **kw)
+            dt = case.dt
+            chunk = solver.make_chunk(case.cfg, case.model, case.probes, args.chunk)
+            s, prm = case.state, case.params
+            t = time.perf_counter()
+            s, _ = chunk(s, prm, jnp.int32(args.chunk))
+            jax.block_until_ready(s)
+            compile_s = time.perf_counter() - t
+            t_start = args.t0_dam if name == "dam_break" else args.warm * dt
+            while float(s.time) < t_start - 0.5 * dt:
+                s, _ = chunk(s, prm, jnp.int32(args.chunk))
+            its = []
+            t = time.perf_counter()
+            for _ in range(max(1, args.steps // args.chunk)):
+                s, out = chunk(s, prm, jnp.int32(args.chunk))
+                its.append(np.asarray(out["cg_iterations"]))
+            jax.block_until_ready(s)
+            wall = time.perf_counter() - t
+            steps = max(1, args.steps // args.chunk) * args.chunk
+            rows.append({"case": name, "model": model, "dx": SETUPS[name]["dx"], "dt": dt,
+                         "particles": int(case.n_particles), "status": int(s.status),
+                         "compile_plus_first_chunk_s": compile_s, "timed_from_s": t_start,
+                         "ms_per_step": 1e3 * wall / steps,
+                         "cg_iterations_per_step": float(np.mean(np.concatenate(its))),
+                         "solid_substeps": case.cfg.solid.n_sub if case.cfg.solid else 0})
+            print(f"{name:10s} {model:4s} {rows[-1]['ms_per_step']:7.1f} ms/step  "
+                  f"{rows[-1]['cg_iterations_per_step']:6.1f} CG it  status {rows[-1]['status']}",
+                  flush=True)
+    for r in rows:
+        bp = next(b for b in rows if b["case"] == r["case"] and b["model"] == args.models[0])
+        r["ratio_to_" + args.models[0]] = r["ms_per_step"] / bp["ms_per_step"]
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump({"jax": jax.__version__, "device": jax.devices()[0].device_kind,
+                   "rows": rows}, f, indent=2)
+    key = "ratio_to_" + args.models[0]
+    print(f"\n| case | model | N | Δt (s) | ms/step | CG it/step | vs {args.models[0]} |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['case']} | {r['model']} | {r['particles']:,} | {r['dt']:.1e} | "
+              f"{r['ms_per_step']:.1f} | {r['cg_iterations_per_step']:.0f} | {r[key]:.2f} |")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,196 @@
+"""Benchmark: cost per step, CG iterations per step and cost per CG iteration against N.
+
+The study's dam break refined from dx = 0.01 to 0.00125 m (≈ 4.4k → 214k particles), each case
+in its own subprocess (a fresh process per size, so memory and compile caches do not mix).
+Per size: compile + first chunk, steady ms/step over ``--steps`` steps after ``--warm`` warm-up
+steps from the release (Δt the case's Courant-scaled default, so the same number of steps is the
+same Courant history at every size), mean CG iterations per step, and the cost of one CG
+iteration measured alone (a fixed number of preconditioned iterations on that step's packed
+system). Fits log-log exponents, prints a table, writes ``benchmarks/results/scaling_<model>.json``
+and a log-log plot ``scaling_<model>.png``.
+
+    python benchmarks/scaling.py [--model ip1] [--dx 0.01 0.005 0.0025 0.00125] [--float32]
+
+A caveat on the phase: at fine dx the warm-up covers a shorter physical time (Δt ∝ dx), so the
+timed steps are early in the collapse at every size; the impact-phase cost at dx = 0.01 is
+``bench_dam_break.py --t0 0.2``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: str,
+        coarse_size: float) -> dict:
+    """Measure one size in this process."""
+    import jax
+
+    if not float32:
+        jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+    import numpy as np
+
+    import jaxmps
+    from jaxmps import operators as ops
+    from jaxmps import ppe, solver
+
+    extra = {} if precond == "jacobi" else {"coarse_cell": coarse_size / dx}
+    case = jaxmps.make_case("dam_break", dx=dx, model=model, preconditioner=precond, **extra)
+    cfg, prm = case.cfg, case.params
+    t = time.perf_counter()
+    warm_chunk = solver.make_chunk(cfg, case.model, case.probes, warm)
+    state, _ = warm_chunk(case.state, prm, jnp.int32(warm))
+    jax.block_until_ready(state)
+    compile_s = time.perf_counter() - t
+    chunk = solver.make_chunk(cfg, case.model, case.probes, steps)
+    state1, _ = chunk(state, prm, jnp.int32(0))  # compile the timed chunk (no step taken)
+    jax.block_until_ready(state1)
+    t = time.perf_counter()
+    state, out = chunk(state, prm, jnp.int32(steps))
+    jax.block_until_ready(state)
+    wall = time.perf_counter() - t
+    if int(state.status):
+        raise SystemExit(f"dx={dx}: run failed, status {int(state.status)}")
+    iters = float(np.mean(np.asarray(out["cg_iterations"])))
+
+    # one CG iteration alone: the packed system of the last state, a fixed iteration count
+    fluid, member = solver._masks(state)
+    pairs = ops.make_pairs(state.position, state.nbr, state.active)
+    w = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+    inner = member & (state.surface == 0)
+    a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
+    system, _ = ppe.compact(ppe.assemble_system(state.nbr.idx, w, inner, member, state.pnd,
+                                                prm.rho, prm.alpha, prm.dt, a_lap),
+                            cfg.ppe_width)
+    n_it = 50
+    run = jax.jit(lambda s: ppe.pcg(s.matvec, s.rhs, jnp.zeros_like(s.rhs), ppe.jacobi(s),
+                                    0.0, n_it)[0])
+    jax.block_until_ready(run(system))
+    reps = max(1, int(2e5 // case.n_particles))
+    t = time.perf_counter()
+    for _ in range(reps):
+        r = run(system)
+    jax.block_until_ready(r)
+    it_ms = 1e3 * (time.perf_counter() - t) / (reps * (n_it + 2))  # + 2 matvecs outside the loop
+    return {
+        "dx": dx, "particles": int(case.n_particles), "dt": case.dt, "model": model,
+        "dtype": str(state.position.dtype), "preconditioner": precond,
+        "compile_plus_warm_s": compile_s, "warm_steps": warm, "timed_steps": steps,
+        "simulated_time_s": float(state.time), "ms_per_step": 1e3 * wall / steps,
+        "cg_iterations_per_step": iters, "ms_per_cg_iteration": it_ms,
+        "ppe_width": cfg.ppe_width, "coarse_cell_l0": cfg.coarse_cell,
+        "coarse_capacity": cfg.coarse_capacity, "max_neighbors": cfg.max_neighbors,
+        "particle_steps_per_s": case.n_particles * steps / wall,
+    }
+
+
+def fit(xs, ys) -> float:
+    import numpy as np
+
+    return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    n = np.array([r["particles"] for r in rows], float)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for key, label, m in [("ms_per_step", "ms per step", "o-"),
+                          ("cg_iterations_per_step", "CG iterations per step", "s-"),
+                          ("ms_per_cg_iteration", "ms per CG iteration", "^-")]:
+        y = np.array([r[key] for r in rows])
+        ax.loglog(n, y, m, label=f"{label} (slope {fit(n, y):.2f})")
+    y0 = rows[0]["ms_per_step"]
+    for p, ls in [(1.0, ":"), (1.15, "--")]:
+        ax.loglog(n, y0 * (n / n[0]) ** p, "k" + ls, lw=0.8, label=f"N^{p:g} from the first point")
+    ax.set_xlabel("particles N")
+    ax.set_title(f"dam break, {rows[0]['model']}, {rows[0]['dtype']}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="ip1")
+    ap.add_argument("--dx", type=float, nargs="+", default=[0.01, 0.005, 0.0025, 0.00125])
+    ap.add_argument("--warm", type=int, default=20, help="steps before timing (compile included)")
+    ap.add_argument("--steps", type=int, default=10, help="timed steps")
+    ap.add_argument("--precond", default="jacobi", choices=("jacobi", "two_level", "additive"))
+    ap.add_argument("--coarse-size", type=float, default=0.04,
+                    help="aggregate side of the two-level preconditioner, m (fixed in metres, so "
+                         "the coarse problem keeps its size while dx shrinks)")
+    ap.add_argument("--float32", action="store_true")
+    ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child process
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+
+    if args.one:
+        print(json.dumps(one(args.dx[0], args.model, args.warm, args.steps, args.float32,
+                             args.precond, args.coarse_size)))
+        return None
+
+    rows = []
+    for dx in args.dx:
+        cmd = [sys.executable, __file__, "--one", "--dx", str(dx), "--model", args.model,
+               "--warm", str(args.warm), "--steps", str(args.steps), "--precond", args.precond,
+               "--coarse-size", str(args.coarse_size)]
+        if args.float32:
+            cmd.append("--float32")
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode:
+            raise SystemExit(f"dx={dx} failed:\n{proc.stderr[-2000:]}")
+        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+        r = rows[-1]
+        print(f"dx {dx:<8g} N {r['particles']:>7d}  {r['ms_per_step']:9.1f} ms/step  "
+              f"{r['cg_iterations_per_step']:6.1f} CG it  {r['ms_per_cg_iteration']:7.3f} ms/it",
+              flush=True)
+
+    import jax
+
+    n = [r["particles"] for r in rows]
+    slopes = {k: fit(n, [r[k] for r in rows]) for k in
+              ("ms_per_step", "cg_iterations_per_step", "ms_per_cg_iteration")} if len(rows) > 1 else {}
+    res = {"case": "dam_break", "model": args.model, "device": jax.devices()[0].device_kind,
+           "jax": jax.__version__, "commit": _commit(), "rows": rows, "loglog_slopes": slopes}
+    tag = f"{args.model}{'_f32' if args.float32 else ''}{'' if args.precond == 'jacobi' else '_' + args.precond}"
+    out = args.out or os.path.join(HERE, "results", f"scaling_{tag}.json")
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    with open(out, "w") as f:
+        json.dump(res, f, indent=2)
+    if len(rows) > 1:
+        plot(rows, out[:-5] + ".png")
+    print(f"\n| particles | dx (m) | Δt (s) | ms/step | CG it/step | ms/CG it | compile+warm (s) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['particles']:,} | {r['dx']:g} | {r['dt']:.3g} | {r['ms_per_step']:.1f} | "
+              f"{r['cg_iterations_per_step']:.1f} | {r['ms_per_cg_iteration']:.3f} | "
+              f"{r['compile_plus_warm_s']:.1f} |")
+    if slopes:
+        print("log-log slopes vs N: " + ", ".join(f"{k} {v:.2f}" for k, v in slopes.items()))
+    print(f"wrote {out}")
+    return res
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, cwd=HERE).stdout.strip()
+    except OSError:
+        return "unknown"
+
+
+if __name__ == "__main__":
+    main()

@@ -32,11 +32,12 @@ def _timeit(fn, *args, n=20):
     import jax
 
     jax.block_until_ready(fn(*args))
-    t = time.perf_counter()
-    for _ in range(n):
-        out = fn(*args)
-    jax.block_until_ready(out)
-    return (time.perf_counter() - t) / n
+    times = []
+    for _ in range(n):  # the median of single calls: robust to the shared machine's noise
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t)
+    return sorted(times)[len(times) // 2]
 
 
 def main(argv=None):
@@ -92,19 +93,24 @@ def main(argv=None):
     cg = float(jnp.mean(jnp.concatenate(iters)))
     n = int(case.n_particles)
 
-    # phase breakdown at the final state
+    # phase breakdown at the final state: neighbour build, one matvec of the packed PPE,
+    # one single step, and the same step with the CG capped at one iteration (= all but CG)
     s = state
     build = jax.jit(lambda x: neighbors.build(x, s.active, cfg, jnp.int32(0)))
     t_build = _timeit(build, s.position)
     fluid, member = solver._masks(s)
     pairs = ops.make_pairs(s.position, s.nbr, s.active)
     w = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
-    system = ppe.assemble_system(s.nbr.idx, w, member, member, s.pnd, prm.rho, prm.alpha,
-                                 prm.dt, 1.0)
+    inner = member & (s.surface == 0)
+    system, _ = ppe.compact(ppe.assemble_system(s.nbr.idx, w, inner, member, s.pnd, prm.rho,
+                                                prm.alpha, prm.dt, 1.0), cfg.ppe_width)
     mv = jax.jit(lambda p: jax.lax.fori_loop(0, 50, lambda i, q: system.matvec(q) * 1e-3 + q, p))
     t_matvec = _timeit(mv, s.pressure, n=5) / 50
     step1 = jax.jit(lambda s: solver.step(s, prm, cfg, case.model))
-    t_step = _timeit(step1, s, n=5)
+    t_step = _timeit(step1, s, n=10)
+    cfg1 = cfg.replace(cg_maxiter=1)
+    step0 = jax.jit(lambda s: solver.step(s, prm, cfg1, case.model))
+    t_rest = _timeit(step0, s, n=10)
 
     res = {
         "case": "dam_break", "model": args.model, "dx": args.dx, "dt": case.dt,
@@ -116,8 +122,10 @@ def main(argv=None):
         "cg_iterations_per_step": cg, "particle_steps_per_s": n * steps / wall,
         "max_neighbors": cfg.max_neighbors, "preconditioner": cfg.preconditioner,
         "cg_tol": cfg.cg_tol,
-        "phases_ms": {"neighbour_build": 1e3 * t_build, "matvec": 1e3 * t_matvec,
-                      "cg_estimate": 1e3 * t_matvec * cg, "single_step_jit": 1e3 * t_step},
+        "phases_ms": {"neighbour_build": 1e3 * t_build, "matvec_packed": 1e3 * t_matvec,
+                      "single_step_jit": 1e3 * t_step, "step_without_cg": 1e3 * t_rest,
+                      "cg": 1e3 * (t_step - t_rest)},
+        "ppe_width": cfg.ppe_width, "coarse_capacity": cfg.coarse_capacity,
     }
     out = args.out or os.path.join(os.path.dirname(__file__), "results",
                                    f"dam_break_{args.model}_{args.dx:g}_{cfg.preconditioner}.json")
@@ -130,8 +138,10 @@ def main(argv=None):
           f"{ms_step:8.1f} {cg:6.1f} {res['particle_steps_per_s'] / 1e6:13.3f} "
           f"{res['s_per_simulated_s']:8.1f}")
     ph = res["phases_ms"]
-    print(f"phases (ms): neighbour build {ph['neighbour_build']:.2f}, matvec {ph['matvec']:.3f}, "
-          f"CG ~ {ph['cg_estimate']:.1f} of a {ph['single_step_jit']:.1f} ms step")
+    print(f"phases (ms, one step at the final state): {ph['single_step_jit']:.1f} = CG "
+          f"{ph['cg']:.1f} + the rest {ph['step_without_cg']:.1f}; neighbour build "
+          f"{ph['neighbour_build']:.2f}, packed matvec {ph['matvec_packed']:.3f} "
+          f"({cfg.preconditioner} preconditioner)")
     print(f"wrote {out}")
     return res
 

@@ -83,9 +83,11 @@ SOLVER_KEYS: dict[str, Key] = {
     "max_neighbors": Key(0, type="int", lo=0, hi=4096, description="neighbour table width K (0 = auto)"),
     "cell_capacity": Key(0, type="int", lo=0, hi=4096, description="particles per row of three cells in the cell list (0 = auto)"),
     "cg_tol": Key(0.0, lo=0.0, hi=0.1, description="CG relative residual (0 = 1e-8 in float64, 1e-5 in float32)"),
-    "preconditioner": Key("jacobi", type="str", choices=("jacobi", "two_level", "additive"),
-                          description="CG preconditioner (two_level: Jacobi smoothing + coarse aggregates)"),
-    "coarse_cell": Key(4.0, lo=1.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner"),
+    "preconditioner": Key("additive", type="str", choices=("jacobi", "two_level", "additive"),
+                          description="CG preconditioner: additive = Jacobi + coarse correction on "
+                                      "aggregates (default), two_level = Jacobi-smoothed multiplicative "
+                                      "two-level, jacobi = diagonal only"),
+    "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns)"),
     "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.5x those of the initial layout)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
     "courant_max": Key(1.0, lo=0.0, hi=5.0, open_lo=True,
@@ -344,8 +346,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         collision=s["collision"],
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
-        preconditioner=s["preconditioner"], coarse_cell=s["coarse_cell"],
-        coarse_capacity=s["coarse_capacity"] or _coarse_capacity(geo, l0 * s["coarse_cell"]),
+        preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),
         out_of_domain=s["out_of_domain"], motions=geo.motions)
 
     values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
@@ -377,6 +378,19 @@ def _coarse_capacity(geo: "Geometry", cell: float) -> int:
     c = np.floor((geo.position[keep] - np.asarray(geo.domain_lo)) / cell).astype(np.int64)
     n_occ = len(np.unique(c[:, 0] + (c[:, 1] << 32)))
     return int(32 * math.ceil(1.5 * n_occ / 32))
+
+
+def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
+    """Aggregate size (l0) and coarse capacity of the two-level preconditioners. Auto size:
+    4 l0 (performance.md: 17-18 iterations whatever dx), grown by 1.25x until the coarse
+    problem holds at most 512 unknowns, since its dense Cholesky factorisation costs ~n^3/3
+    flops every step (~1 ms at n = 416 on one CPU core)."""
+    cell = s["coarse_cell"] or 4.0
+    cap = s["coarse_capacity"] or _coarse_capacity(geo, l0 * cell)
+    while not s["coarse_cell"] and not s["coarse_capacity"] and cap > 512:
+        cell *= 1.25
+        cap = _coarse_capacity(geo, l0 * cell)
+    return {"coarse_cell": cell, "coarse_capacity": cap}
 
 
 def _solid_model(sol: dict, values: dict):

@@ -56,7 +56,9 @@ class StaticConfig:
       out_of_domain: ``"stop"``: a particle leaving the domain is an error; ``"remove"``: it
         becomes a ghost (inactive) and is counted in the ``n_active`` diagnostic, as open MPS
         codes do with splash thrown out of an open tank.
-      preconditioner: ``"jacobi"`` or ``"two_level"`` (:func:`jaxmps.ppe.two_level`).
+      preconditioner: ``"additive"`` (Jacobi plus a coarse correction on aggregates),
+        ``"two_level"`` (Jacobi-smoothed multiplicative) or ``"jacobi"``
+        (:func:`jaxmps.ppe.two_level`).
       coarse_cell: aggregate size of the two-level preconditioner, in units of l0.
       coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold (the coarse
         matrix is dense: its Cholesky factorisation costs ~capacity^3 / 3 flops per step).
@@ -83,7 +85,7 @@ class StaticConfig:
     cg_maxiter: int = 1000
     courant_max: float = 1.0
     out_of_domain: str = "stop"
-    preconditioner: str = "jacobi"
+    preconditioner: str = "additive"
     coarse_cell: float = 4.0
     coarse_capacity: int = 256
     dim: int = 2

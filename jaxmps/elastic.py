@@ -412,7 +412,7 @@ def fluid_load(ctx, pressure_model, p, grad_p, fluid, structure, coupling: str):
     c = pressure_model.pair_pressure(ctx, p)
     coef = jnp.where(to_struct, (cfg.dim / cfg.n0_grad) * vol * c * ctx.w_grad / ctx.pairs.r**2,
                      0.0)
-    fx, fz = coef * ctx.pairs.rij[..., 0], coef * ctx.pairs.rij[..., 1]
+    fx, fz = coef * ctx.pairs.rc[0], coef * ctx.pairs.rc[1]
     fw = jnp.stack([jnp.sum(fx), jnp.sum(fz)])
     if coupling == "conservative":
         flat = idx.reshape(-1)

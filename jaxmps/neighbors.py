@@ -61,7 +61,9 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
         status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(active & ~inside))
     cell = jnp.where(active, cxy[:, 0] + nx * cxy[:, 1], n_cells)  # inactive sort last
     order = jnp.argsort(cell).astype(jnp.int32)
-    start = jnp.searchsorted(cell[order], jnp.arange(n_cells + 1), side="left").astype(jnp.int32)
+    # int32 throughout: under x64, int64 temporaries cost extra conversion passes over (N, 3M)
+    start = jnp.searchsorted(cell[order], jnp.arange(n_cells + 1, dtype=jnp.int32),
+                             side="left").astype(jnp.int32)
 
     cx, cy = cxy[:, 0], cxy[:, 1]
     x_lo, x_hi = jnp.maximum(cx - 1, 0), jnp.minimum(cx + 1, nx - 1)
@@ -85,7 +87,7 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     for c in range(position.shape[1]):
         pc = jnp.concatenate([jnp.where(active, position[:, c], inf), inf[None]])
         r2 = r2 + (pc[cand] - position[:, c:c + 1]) ** 2
-    keep = (r2 < cfg.cutoff**2) & (cand != jnp.arange(n)[:, None]) & active[:, None]
+    keep = (r2 < cfg.cutoff**2) & (cand != jnp.arange(n, dtype=jnp.int32)[:, None]) & active[:, None]
 
     count = jnp.sum(keep, axis=1).astype(jnp.int32)
     status = set_status(status, Status.NEIGHBOR_OVERFLOW, jnp.max(count) > k_cap)

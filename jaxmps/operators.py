@@ -27,17 +27,28 @@ from .state import NeighborList
 class Pairs:
     """Geometry of the neighbour table at one set of positions.
 
+    The offset is kept one component at a time: every vector sum over neighbours is then an
+    (N, K) -> (N,) reduction along the table's minor axis. XLA's CPU reduction of an (N, K, 2)
+    array over its middle axis costs ~4x more (measured: the pressure-gradient sum 1.9 ms ->
+    0.4 ms at N = 4428, K = 48).
+
     Attributes:
       idx: (N, K) int32 neighbour index (padding = N).
-      rij: (N, K, 2) m, r_j - r_i (zero in padding slots).
+      rc: tuple of ``dim`` (N, K) arrays, m: the components of r_ij = r_j - r_i (zero in
+        padding slots).
       r: (N, K) m, |r_ij| (1 in padding slots, to keep divisions finite).
       valid: (N, K) bool, slot holds a real, active neighbour.
     """
 
     idx: jax.Array
-    rij: jax.Array
+    rc: tuple
     r: jax.Array
     valid: jax.Array
+
+    @property
+    def rij(self) -> jax.Array:
+        """(N, K, dim) m, r_ij as one array (for callers that want it; the hot paths use rc)."""
+        return jnp.stack(self.rc, axis=-1)
 
 
 def gather(values: jax.Array, idx: jax.Array, fill=0) -> jax.Array:
@@ -55,12 +66,17 @@ def gather(values: jax.Array, idx: jax.Array, fill=0) -> jax.Array:
 def make_pairs(position: jax.Array, nbr: NeighborList, active: jax.Array) -> Pairs:
     """Offsets and distances of the table's pairs at ``position`` (differentiable in position)."""
     valid = (nbr.idx < position.shape[0]) & gather(active, nbr.idx, False) & active[:, None]
-    rij = gather(position, nbr.idx) - position[:, None, :]
-    rij = jnp.where(valid[..., None], rij, 0.0)
-    r2 = jnp.sum(rij * rij, axis=-1)
+    rc = tuple(jnp.where(valid, gather(position[:, c], nbr.idx) - position[:, c:c + 1], 0.0)
+               for c in range(position.shape[1]))
+    r2 = sum(d * d for d in rc)
     # Coincident particles would make w singular; keep r > 0 (the collision model separates them).
     r = jnp.sqrt(jnp.where(valid, jnp.maximum(r2, 1e-24), 1.0))
-    return Pairs(idx=nbr.idx, rij=rij, r=r, valid=valid)
+    return Pairs(idx=nbr.idx, rc=rc, r=r, valid=valid)
+
+
+def pair_sum(coef: jax.Array, pairs: Pairs) -> jax.Array:
+    """(N, dim) sum_j coef_ij r_ij for (N, K) coefficients, one component at a time."""
+    return jnp.stack([jnp.sum(coef * d, axis=1) for d in pairs.rc], axis=1)
 
 
 def weight(pairs: Pairs, re: float, mask_j: jax.Array | None = None) -> jax.Array:
@@ -98,8 +114,7 @@ def gradient(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float,
     """
     phi_i = phi if phi_i is None else phi_i
     diff = gather(phi, pairs.idx) - phi_i[:, None]
-    coef = diff * w / pairs.r**2
-    return (dim / n0) * jnp.sum(coef[..., None] * pairs.rij, axis=1)
+    return (dim / n0) * pair_sum(diff * w / pairs.r**2, pairs)
 
 
 def laplacian(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float, lam: float,
@@ -110,15 +125,17 @@ def laplacian(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float, lam: float,
       w: (N, K) weights at the Laplacian radius.
       lam: lattice lambda, m^2.
     """
-    diff = gather(phi, pairs.idx) - phi[:, None]
-    wb = w if phi.ndim == 1 else w[..., None]
-    return (2 * dim / (lam * n0)) * jnp.sum(diff * wb, axis=1)
+    a = 2 * dim / (lam * n0)
+    if phi.ndim == 1:
+        return a * jnp.sum((gather(phi, pairs.idx) - phi[:, None]) * w, axis=1)
+    return a * jnp.stack([jnp.sum((gather(phi[:, c], pairs.idx) - phi[:, c:c + 1]) * w, axis=1)
+                          for c in range(phi.shape[1])], axis=1)
 
 
 def divergence(pairs: Pairs, w: jax.Array, u: jax.Array, n0: float, dim: int = 2) -> jax.Array:
     """(N,) MPS divergence d/n0 sum_j (u_j - u_i) . r_ij w_ij / r^2 of a (N, 2) field."""
-    du = gather(u, pairs.idx) - u[:, None, :]
-    return (dim / n0) * jnp.sum(jnp.sum(du * pairs.rij, axis=-1) * w / pairs.r**2, axis=1)
+    du_r = sum((gather(u[:, c], pairs.idx) - u[:, c:c + 1]) * d for c, d in enumerate(pairs.rc))
+    return (dim / n0) * jnp.sum(du_r * w / pairs.r**2, axis=1)
 
 
 def neighbour_min(w: jax.Array, idx: jax.Array, phi: jax.Array) -> jax.Array:

@@ -98,9 +98,11 @@ def compact(system: PPESystem, width: int) -> tuple[PPESystem, jax.Array]:
     flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (width + 1) + slot).ravel()
     cols = jnp.broadcast_to(jnp.arange(k, dtype=jnp.int32), (n, k)).ravel()
     col = jnp.full((n * (width + 1),), k, jnp.int32).at[flat].set(cols, mode="drop")
-    col = col.reshape(n, width + 1)[:, :width]  # column k = the padding appended below
-    idx = jnp.take_along_axis(jnp.pad(system.idx, ((0, 0), (0, 1)), constant_values=n), col, 1)
-    off = jnp.take_along_axis(jnp.pad(system.offdiag, ((0, 0), (0, 1))), col, 1)
+    # flat positions into the tables with a zero/padding column k appended (1-D gathers: XLA's
+    # CPU take_along_axis builds (N, width, 2) index tuples and is ~2x slower)
+    src = col.reshape(n, width + 1)[:, :width] + (k + 1) * jnp.arange(n, dtype=jnp.int32)[:, None]
+    idx = jnp.pad(system.idx, ((0, 0), (0, 1)), constant_values=n).ravel()[src]
+    off = jnp.pad(system.offdiag, ((0, 0), (0, 1))).ravel()[src]
     return dataclasses.replace(system, idx=idx, offdiag=off), jnp.max(csum[:, -1]) > width
 
 

@@ -149,7 +149,7 @@ class IP1(PressureModel):
     def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         base = super().pressure_gradient(ctx, p)
         coef = self._artificial_pair(ctx) * ctx.w_grad / ctx.pairs.r**2
-        return base + (ctx.cfg.dim / ctx.cfg.n0_grad) * jnp.sum(coef[..., None] * ctx.pairs.rij, 1)
+        return base + (ctx.cfg.dim / ctx.cfg.n0_grad) * ops.pair_sum(coef, ctx.pairs)
 
     def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         """p_i + p_j + P_a,i + P_a,j: the artificial pressure is itself a pair term."""

@@ -74,11 +74,12 @@ def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restit
     an impulse along the line of centres. Jacobi style (old velocities of j), equal fluid masses,
     walls of infinite mass. Returns (u, x) of fluid particles after the correction."""
     close = pairs.valid & (pairs.r < r_c)
-    e = pairs.rij / pairs.r[..., None]
-    vn = jnp.sum((velocity[:, None, :] - ops.gather(velocity, pairs.idx)) * e, axis=-1)
+    e = [d / pairs.r for d in pairs.rc]  # unit vector, one (N, K) component at a time
+    vn = sum((velocity[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx)) * ec
+             for c, ec in enumerate(e))
     share = jnp.where(is_fluid_j, 0.5, 1.0) * (1.0 + restitution)  # reduced mass / m_i
     impulse = jnp.where(close & (vn > 0), share * vn, 0.0)
-    du = -jnp.sum(impulse[..., None] * e, axis=1)
+    du = -jnp.stack([jnp.sum(impulse * ec, axis=1) for ec in e], axis=1)
     du = jnp.where(fluid[:, None], du, 0.0)
     return velocity + du, position + dt * du
 

@@ -78,6 +78,9 @@ def main(argv=None):
     compile_s = time.perf_counter() - t
     while float(state.time) < args.t0:
         state, _ = chunk(state, prm, jnp.int32(args.chunk))
+        if int(state.status):  # a stopped chunk takes no step: do not spin
+            raise SystemExit(f"run failed before t0 at t = {float(state.time):.4f} s: "
+                             f"status {int(state.status)}")
     iters = []
     n_chunks = max(1, args.steps // args.chunk)
     t = time.perf_counter()

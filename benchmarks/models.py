@@ -54,8 +54,8 @@ def main(argv=None):
             jax.block_until_ready(s)
             compile_s = time.perf_counter() - t
             t_start = args.t0_dam if name == "dam_break" else args.warm * dt
-            while float(s.time) < t_start - 0.5 * dt:
-                s, _ = chunk(s, prm, jnp.int32(args.chunk))
+            while float(s.time) < t_start - 0.5 * dt and not int(s.status):
+                s, _ = chunk(s, prm, jnp.int32(args.chunk))  # (a stopped chunk takes no step)
             its = []
             t = time.perf_counter()
             for _ in range(max(1, args.steps // args.chunk)):

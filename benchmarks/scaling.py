@@ -150,8 +150,9 @@ def main(argv=None):
         if args.float32:
             cmd.append("--float32")
         proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode:
-            raise SystemExit(f"dx={dx} failed:\n{proc.stderr[-2000:]}")
+        if proc.returncode:  # report and go on with the other sizes
+            print(f"dx={dx} failed:\n{(proc.stdout + proc.stderr)[-1500:]}", flush=True)
+            continue
         rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
         r = rows[-1]
         print(f"dx {dx:<8g} N {r['particles']:>7d}  {r['ms_per_step']:9.1f} ms/step  "

@@ -163,7 +163,7 @@ class IP2(PressureModel):
 
     (the divergence-free term with the gradient radius over fluid and walls, plus gamma = 0.01 of
     the PND deviation at step k), the PPE diagonal multiplied by the quasi-compressibility
-    c = 1.001 (inner rows only), no Ikeda alpha (alpha = 0). Surface: neighbour count
+    c = 1.001 (inner rows only), no Ikeda alpha (alpha = 0), collision distance 0.7 l0. Surface: neighbour count
     N_i < beta N0 with beta = 0.8 (count within the PND radius). The DF term carries the traced
     weight ``df_weight`` (default 1, as in Tanaka & Masunaga; polymps uses 1 - gamma, 1 %
     different at gamma = 0.01: pass ``df_weight=0.99``).
@@ -175,7 +175,10 @@ class IP2(PressureModel):
 
     name = "ip2"
     description = "Tanaka-Masunaga divergence-free + gamma PND source, diagonal x c, surface N < 0.8 N0"
-    defaults = {"beta": 0.8, "collision_ratio": 0.5, "alpha": 0.0}
+    # collision distance 0.7 l0 (as IP1): at 0.5 l0 the dam break at dx = 0.01 stopped on a
+    # Courant error at the impact (t ~ 0.25 s, a fluid particle driven into the floor) in 4 of 5
+    # runs with dt = 4.9e-4 .. 5.1e-4 s or another preconditioner; at 0.7 l0, 5 of 5 ran to 0.6 s
+    defaults = {"beta": 0.8, "collision_ratio": 0.7, "alpha": 0.0}
 
     def surface(self, ctx: StepContext) -> jax.Array:
         count = ops.neighbour_count(jax.lax.stop_gradient(ctx.w_pnd))

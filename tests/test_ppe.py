@@ -107,3 +107,34 @@ def test_two_level_preconditioner_solves_with_fewer_iterations(system, hydro_cas
     np.testing.assert_allclose(np.asarray(p_t), np.asarray(p_j), rtol=1e-6,
                                atol=1e-8 * float(jnp.max(jnp.abs(p_j))))
     assert int(it_t) < 0.6 * int(it_j)
+
+
+def test_coarse_level_is_sized_from_the_layout_and_bounded():
+    """Auto aggregates: 4 l0 with room for 1.5x the initial occupied cells, grown where the
+    dense coarse problem would exceed 512 unknowns; an explicit size is kept."""
+    import jaxmps
+
+    c = jaxmps.make_case("dam_break", dx=0.02)
+    assert c.cfg.preconditioner == "additive" and c.cfg.coarse_cell == 4.0
+    assert 32 <= c.cfg.coarse_capacity <= 512 and c.cfg.coarse_capacity % 32 == 0
+    fine = jaxmps.make_case("dam_break", dx=0.005)
+    assert fine.cfg.coarse_cell > 4.0 and fine.cfg.coarse_capacity <= 512
+    fixed = jaxmps.make_case("dam_break", dx=0.02, coarse_cell=3.0, coarse_capacity=64)
+    assert (fixed.cfg.coarse_cell, fixed.cfg.coarse_capacity) == (3.0, 64)
+
+
+def test_blas_threads_limited_at_import():
+    """jaxmps sets scipy's OpenBLAS (jax's CPU LAPACK) to one thread: threaded, it competes
+    with XLA's pool for the cores (runtime.py)."""
+    import ctypes
+
+    import jaxmps  # noqa: F401
+    from jaxmps.runtime import _loaded_openblas
+
+    libs = [p for p in _loaded_openblas() if "scipy.libs" in p]
+    if not libs:
+        pytest.skip("scipy's OpenBLAS is not a separate library here")
+    get = getattr(ctypes.CDLL(libs[0]), "scipy_openblas_get_num_threads", None)
+    if get is None:
+        pytest.skip("this OpenBLAS build does not report its thread count")
+    assert get() == 1

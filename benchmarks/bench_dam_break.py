@@ -16,16 +16,10 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import time
 
+from _util import commit  # benchmarks/_util.py (the script's own folder is on sys.path)
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, cwd=os.path.dirname(__file__)).stdout.strip()
-    except OSError:
-        return "unknown"
 
 
 def _timeit(fn, *args, n=20):
@@ -119,7 +113,7 @@ def main(argv=None):
         "case": "dam_break", "model": args.model, "dx": args.dx, "dt": case.dt,
         "particles": n, "kinds": case.kind_counts(),
         "dtype": str(state.position.dtype), "device": jax.devices()[0].device_kind,
-        "platform": platform.platform(), "jax": jax.__version__, "commit": _commit(),
+        "platform": platform.platform(), "jax": jax.__version__, "commit": commit(),
         "compile_plus_first_chunk_s": compile_s, "timed_steps": steps,
         "ms_per_step": ms_step, "s_per_simulated_s": ms_step * 1e-3 / case.dt,
         "cg_iterations_per_step": cg, "particle_steps_per_s": n * steps / wall,

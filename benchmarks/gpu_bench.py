@@ -16,8 +16,9 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import time
+
+from _util import commit  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -87,7 +88,7 @@ def main(argv=None):
               f"compile+warm {compile_s:.1f} s  status {row['status']}", flush=True)
 
     res = {"device": dev.device_kind, "platform": dev.platform, "host": platform.platform(),
-           "jax": jax.__version__, "commit": _commit(), "rows": rows}
+           "jax": jax.__version__, "commit": commit(), "rows": rows}
     name = dev.device_kind.replace(" ", "_").replace("/", "_")
     out = args.out or os.path.join(HERE, "results", f"gpu_{name}.json")
     os.makedirs(os.path.dirname(out), exist_ok=True)
@@ -96,13 +97,6 @@ def main(argv=None):
     print(f"wrote {out}")
     return res
 
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, cwd=HERE).stdout.strip()
-    except OSError:
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -24,6 +24,8 @@ import subprocess
 import sys
 import time
 
+from _util import commit  # benchmarks/_util.py (the script's own folder is on sys.path)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -165,7 +167,7 @@ def main(argv=None):
     slopes = {k: fit(n, [r[k] for r in rows]) for k in
               ("ms_per_step", "cg_iterations_per_step", "ms_per_cg_iteration")} if len(rows) > 1 else {}
     res = {"case": "dam_break", "model": args.model, "device": jax.devices()[0].device_kind,
-           "jax": jax.__version__, "commit": _commit(), "rows": rows, "loglog_slopes": slopes}
+           "jax": jax.__version__, "commit": commit(), "rows": rows, "loglog_slopes": slopes}
     tag = f"{args.model}{'_f32' if args.float32 else ''}{'' if args.precond == 'jacobi' else '_' + args.precond}"
     out = args.out or os.path.join(HERE, "results", f"scaling_{tag}.json")
     os.makedirs(os.path.dirname(out), exist_ok=True)
@@ -184,13 +186,6 @@ def main(argv=None):
     print(f"wrote {out}")
     return res
 
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, cwd=HERE).stdout.strip()
-    except OSError:
-        return "unknown"
 
 
 if __name__ == "__main__":

@@ -470,7 +470,7 @@ def _build_jit(x, active, cfg):
 @functools.partial(jax.jit, static_argnames="cfg")
 def _pnd_jit(x, nbr, active, cfg):
     pairs = ops.make_pairs(x, nbr, active)
-    return ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0, active))
+    return ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0))  # valid: j active
 
 
 def grown(cfg: StaticConfig, bits: int) -> StaticConfig:

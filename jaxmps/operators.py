@@ -63,9 +63,14 @@ def gather(values: jax.Array, idx: jax.Array, fill=0) -> jax.Array:
     return jnp.take(values, idx, axis=0, mode="fill", fill_value=fill)
 
 
-def make_pairs(position: jax.Array, nbr: NeighborList, active: jax.Array) -> Pairs:
-    """Offsets and distances of the table's pairs at ``position`` (differentiable in position)."""
-    valid = (nbr.idx < position.shape[0]) & gather(active, nbr.idx, False) & active[:, None]
+def make_pairs(position: jax.Array, nbr: NeighborList, active: jax.Array,
+               valid: jax.Array | None = None) -> Pairs:
+    """Offsets and distances of the table's pairs at ``position`` (differentiable in position).
+
+    ``valid``: the (N, K) mask of an earlier ``make_pairs`` with the same table and ``active``
+    (it does not depend on positions), to skip its gather."""
+    if valid is None:
+        valid = (nbr.idx < position.shape[0]) & gather(active, nbr.idx, False) & active[:, None]
     rc = tuple(jnp.where(valid, gather(position[:, c], nbr.idx) - position[:, c:c + 1], 0.0)
                for c in range(position.shape[1]))
     r2 = sum(d * d for d in rc)
@@ -84,12 +89,19 @@ def weight(pairs: Pairs, re: float, mask_j: jax.Array | None = None) -> jax.Arra
 
     Args:
       re: operator radius in metres.
-      mask_j: optional (N,) bool, which particles may act as neighbours j.
+      mask_j: optional (N,) bool, which particles may act as neighbours j, or that mask already
+        gathered onto the table, (N, K) (:func:`neighbour_mask`; saves a gather per call).
+        ``pairs.valid`` already excludes inactive neighbours.
     """
     inside = pairs.valid & (pairs.r < re)
     if mask_j is not None:
-        inside = inside & gather(mask_j, pairs.idx, False)
+        inside = inside & (mask_j if mask_j.ndim == 2 else gather(mask_j, pairs.idx, False))
     return jnp.where(inside, re / pairs.r - 1.0, 0.0)
+
+
+def neighbour_mask(mask: jax.Array, pairs: Pairs) -> jax.Array:
+    """(N, K) bool: ``mask`` (N,) of each table slot's neighbour j (False in padding slots)."""
+    return gather(mask, pairs.idx, False)
 
 
 def number_density(w: jax.Array) -> jax.Array:

@@ -119,7 +119,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                 u = jnp.where(body[:, None], motion.velocity(state.time, prm).astype(u.dtype), u)
 
     with jax.named_scope("explicit_forces"):
-        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, ops.neighbour_mask(member, pairs))
         visc = ops.laplacian(pairs, w_lap, u, cfg.n0_lap, cfg.lam, cfg.dim)
         acc = jnp.where(fluid[:, None], gravity + prm.nu * visc, 0.0)
 
@@ -146,13 +146,15 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             is_fluid_j = ops.gather(state.kind == Kind.FLUID, pairs.idx, False)
             u_star, x_star = collide(pairs, u_star, x_star, fluid, is_fluid_j,
                                      prm.collision_ratio * cfg.l0, prm.restitution, dt)
-            pairs = ops.make_pairs(x_star, nbr, state.active)
+            pairs = ops.make_pairs(x_star, nbr, state.active, pairs.valid)  # same table
 
     with jax.named_scope("number_density"):
-        w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0, state.active)
+        # pairs.valid already holds "j active"; the member mask is gathered once for both radii
+        w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0)
         n_star = ops.number_density(w_pnd)
-        w_grad = ops.weight(pairs, cfg.re_grad * cfg.l0, member)
-        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+        member_j = ops.neighbour_mask(member, pairs)
+        w_grad = ops.weight(pairs, cfg.re_grad * cfg.l0, member_j)
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member_j)
 
     ctx = StepContext(cfg=cfg, prm=prm, pnd=state.pnd, pnd_prev=state.pnd_prev, pairs=pairs,
                       w_pnd=w_pnd, w_grad=w_grad, w_lap=w_lap, n_star=n_star,
@@ -201,8 +203,8 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             x_new = x_new.at[cfg.solid.start:cfg.solid.stop].set(xa)
 
     with jax.named_scope("diagnostics"):
-        pairs_new = ops.make_pairs(x_new, nbr, state.active)
-        pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0, state.active))
+        pairs_new = ops.make_pairs(x_new, nbr, state.active, pairs.valid)  # same table
+        pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0))
         speed = jnp.sqrt(jnp.sum(jnp.where(fluid[:, None], u_new, 0.0) ** 2, axis=1))
         courant = jnp.max(speed) * dt / cfg.l0
         status = set_status(status, Status.COURANT, courant > cfg.courant_max)

@@ -12,3 +12,22 @@ def commit() -> str:
                               text=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
     except OSError:
         return "unknown"
+
+
+def packed_system(state, cfg, prm):
+    """The packed PPE of ``state`` as the step builds it (Laplacian weights over fluid and walls,
+    inner rows from the state's surface flags, the PND as right-hand side): for timing a matvec
+    or a CG iteration alone."""
+    from jaxmps import operators as ops
+    from jaxmps import ppe, solver
+    from jaxmps.state import Surface
+
+    _, member = solver._masks(state)
+    pairs = ops.make_pairs(state.position, state.nbr, state.active)
+    w = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
+    inner = member & (state.surface == Surface.INNER)
+    a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
+    system, _ = ppe.compact(ppe.assemble_system(state.nbr.idx, w, inner, member, state.pnd,
+                                                prm.rho, prm.alpha, prm.dt, a_lap),
+                            cfg.ppe_width)
+    return system

@@ -18,7 +18,7 @@ import os
 import platform
 import time
 
-from _util import commit  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import commit, packed_system  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 
 
@@ -55,8 +55,7 @@ def main(argv=None):
     import jax.numpy as jnp
 
     import jaxmps
-    from jaxmps import neighbors, ppe, solver
-    from jaxmps import operators as ops
+    from jaxmps import neighbors, solver
 
     kw = {"dx": args.dx, "model": args.model}
     if args.dt:
@@ -95,12 +94,7 @@ def main(argv=None):
     s = state
     build = jax.jit(lambda x: neighbors.build(x, s.active, cfg, jnp.int32(0)))
     t_build = _timeit(build, s.position)
-    fluid, member = solver._masks(s)
-    pairs = ops.make_pairs(s.position, s.nbr, s.active)
-    w = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
-    inner = member & (s.surface == 0)
-    system, _ = ppe.compact(ppe.assemble_system(s.nbr.idx, w, inner, member, s.pnd, prm.rho,
-                                                prm.alpha, prm.dt, 1.0), cfg.ppe_width)
+    system = packed_system(s, cfg, prm)
     mv = jax.jit(lambda p: jax.lax.fori_loop(0, 50, lambda i, q: system.matvec(q) * 1e-3 + q, p))
     t_matvec = _timeit(mv, s.pressure, n=5) / 50
     step1 = jax.jit(lambda s: solver.step(s, prm, cfg, case.model))

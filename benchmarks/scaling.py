@@ -24,7 +24,7 @@ import subprocess
 import sys
 import time
 
-from _util import commit  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import commit, packed_system  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -40,7 +40,6 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
     import numpy as np
 
     import jaxmps
-    from jaxmps import operators as ops
     from jaxmps import ppe, solver
 
     extra = {} if precond == "jacobi" else {"coarse_cell": coarse_size / dx}
@@ -63,14 +62,7 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
     iters = float(np.mean(np.asarray(out["cg_iterations"])))
 
     # one CG iteration alone: the packed system of the last state, a fixed iteration count
-    fluid, member = solver._masks(state)
-    pairs = ops.make_pairs(state.position, state.nbr, state.active)
-    w = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
-    inner = member & (state.surface == 0)
-    a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
-    system, _ = ppe.compact(ppe.assemble_system(state.nbr.idx, w, inner, member, state.pnd,
-                                                prm.rho, prm.alpha, prm.dt, a_lap),
-                            cfg.ppe_width)
+    system = packed_system(state, cfg, prm)
     n_it = 50
     run = jax.jit(lambda s: ppe.pcg(s.matvec, s.rhs, jnp.zeros_like(s.rhs), ppe.jacobi(s),
                                     0.0, n_it)[0])

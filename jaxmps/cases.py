@@ -387,9 +387,10 @@ def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
     flops every step (~1 ms at n = 416 on one CPU core)."""
     cell = s["coarse_cell"] or 4.0
     cap = s["coarse_capacity"] or _coarse_capacity(geo, l0 * cell)
-    while not s["coarse_cell"] and not s["coarse_capacity"] and cap > 512:
-        cell *= 1.25
-        cap = _coarse_capacity(geo, l0 * cell)
+    if not s["coarse_cell"] and not s["coarse_capacity"]:  # both auto
+        while cap > 512:
+            cell *= 1.25
+            cap = _coarse_capacity(geo, l0 * cell)
     return {"coarse_cell": cell, "coarse_capacity": cap}
 
 

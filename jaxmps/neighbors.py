@@ -89,16 +89,32 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
         r2 = r2 + (pc[cand] - position[:, c:c + 1]) ** 2
     keep = (r2 < cfg.cutoff**2) & (cand != jnp.arange(n, dtype=jnp.int32)[:, None]) & active[:, None]
 
-    count = jnp.sum(keep, axis=1).astype(jnp.int32)
+    idx, count = pack_rows(keep, cand, k_cap, n)
     status = set_status(status, Status.NEIGHBOR_OVERFLOW, jnp.max(count) > k_cap)
-    # compact the kept candidates into K columns with one flat scatter (dropped -> column K)
-    # (an int32 associative scan: XLA's CPU cumsum is quadratic in the row length)
-    csum = jax.lax.associative_scan(jnp.add, keep.astype(jnp.int32), axis=1)
-    slot = jnp.minimum(jnp.where(keep, csum - 1, k_cap), k_cap)
-    flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (k_cap + 1) + slot).ravel()
-    idx = jnp.full((n * (k_cap + 1),), n, jnp.int32).at[flat].set(cand.ravel(), mode="drop")
-    idx = idx.reshape(n, k_cap + 1)[:, :k_cap]
     return NeighborList(idx=idx, ref_position=position, count=count), status
+
+
+def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill) -> tuple[jax.Array, jax.Array]:
+    """Row-wise stream compaction: the kept entries of each row, in order, in ``width`` columns.
+
+    One flat scatter, with the entries that do not fit (and the dropped ones) sent to a spare
+    column; the running count is an int32 associative scan (XLA's CPU cumsum is quadratic in
+    the row length).
+
+    Args:
+      keep: (N, C) bool. values: (N, C) to pack. width: static output width.
+      fill: value of the unused slots.
+
+    Returns:
+      ((N, width) packed values, (N,) int32 number of kept entries per row; a count above
+      ``width`` means the row did not fit).
+    """
+    n = keep.shape[0]
+    csum = jax.lax.associative_scan(jnp.add, keep.astype(jnp.int32), axis=1)
+    slot = jnp.minimum(jnp.where(keep, csum - 1, width), width)
+    flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (width + 1) + slot).ravel()
+    out = jnp.full((n * (width + 1),), fill, values.dtype).at[flat].set(values.ravel(), mode="drop")
+    return out.reshape(n, width + 1)[:, :width], csum[:, -1]
 
 
 def needs_rebuild(nbr: NeighborList, position: jax.Array, active: jax.Array,

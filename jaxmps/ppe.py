@@ -24,6 +24,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from .neighbors import pack_rows
 from .operators import gather
 
 
@@ -92,18 +93,14 @@ def compact(system: PPESystem, width: int) -> tuple[PPESystem, jax.Array]:
       status bit and the driver grows the capacity).
     """
     n, k = system.idx.shape
-    keep = system.offdiag != 0
-    csum = jax.lax.associative_scan(jnp.add, keep.astype(jnp.int32), axis=1)
-    slot = jnp.minimum(jnp.where(keep, csum - 1, width), width)
-    flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (width + 1) + slot).ravel()
-    cols = jnp.broadcast_to(jnp.arange(k, dtype=jnp.int32), (n, k)).ravel()
-    col = jnp.full((n * (width + 1),), k, jnp.int32).at[flat].set(cols, mode="drop")
+    cols = jnp.broadcast_to(jnp.arange(k, dtype=jnp.int32), (n, k))
+    col, count = pack_rows(system.offdiag != 0, cols, width, k)  # unused slots: column k
     # flat positions into the tables with a zero/padding column k appended (1-D gathers: XLA's
     # CPU take_along_axis builds (N, width, 2) index tuples and is ~2x slower)
-    src = col.reshape(n, width + 1)[:, :width] + (k + 1) * jnp.arange(n, dtype=jnp.int32)[:, None]
+    src = col + (k + 1) * jnp.arange(n, dtype=jnp.int32)[:, None]
     idx = jnp.pad(system.idx, ((0, 0), (0, 1)), constant_values=n).ravel()[src]
     off = jnp.pad(system.offdiag, ((0, 0), (0, 1))).ravel()[src]
-    return dataclasses.replace(system, idx=idx, offdiag=off), jnp.max(csum[:, -1]) > width
+    return dataclasses.replace(system, idx=idx, offdiag=off), jnp.max(count) > width
 
 
 def dense_matrix(system: PPESystem):
@@ -209,8 +206,9 @@ def two_level(system: PPESystem, agg: jax.Array, capacity: int, omega: float = 2
     ac = ac[:nc, :nc]
     empty = jnp.diagonal(ac) <= 0
     ac = ac + jnp.diag(jnp.where(empty, 1.0, 0.0))
-    chol = jnp.linalg.cholesky(ac)  # (an explicit inverse, cho_solve on the identity, measured
-    # 15 ms per step inside the compiled step at nc = 256 against ~0.3 ms per CG iteration here)
+    # two triangular solves per application (an explicit inverse, cho_solve on the identity
+    # once per step, measured no faster at ~30 iterations: benchmarks/README.md)
+    chol = jnp.linalg.cholesky(ac)
 
     def coarse(r):
         y = jax.scipy.linalg.cho_solve((chol, True), jax.ops.segment_sum(r, agg, nc + 1)[:nc])

@@ -30,18 +30,19 @@ def _loaded_openblas() -> list[str]:
 def limit_blas_threads(n: int | None = None) -> int:
     """Set scipy's OpenBLAS (the LAPACK jax calls on CPU) to ``n`` threads.
 
+    Only the loaded libraries are set, through OpenBLAS's own call (after importing scipy's
+    LAPACK bindings, which loads it); the environment of child processes is left alone.
+
     Args:
       n: thread count; default ``JAXMPS_BLAS_THREADS`` or 1. 0 does nothing.
 
     Returns:
-      How many loaded libraries were set (0 where none is loaded yet: the environment default
-      ``OPENBLAS_NUM_THREADS`` set here then applies when it loads).
+      How many loaded libraries were set (0 where scipy or its OpenBLAS is not found).
     """
     if n is None:
         n = int(os.environ.get("JAXMPS_BLAS_THREADS", "1"))
     if n <= 0:
         return 0
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", str(n))
     try:  # jaxlib's CPU LAPACK kernels are scipy's (scipy.linalg.cython_lapack)
         import scipy.linalg.cython_lapack  # noqa: F401
     except ImportError:

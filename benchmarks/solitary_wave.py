@@ -29,12 +29,13 @@ RESULTS = os.path.join(HERE, "results")
 HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
 
 
-def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0):
+def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, extra=None):
     import jaxmps
     from jaxmps import flume as fl
     from jaxmps.state import Kind
 
-    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(x_b,), paddle_law=law)
+    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(x_b,), paddle_law=law,
+              **(extra or {}))
     if dt:
         kw["dt"] = dt
     if A is not None:
@@ -73,6 +74,7 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0):
     frames_x = run.frames["position"][:, fluid, 0] - run.frames["position"][:, case.settings["paddle_slots"][0], 0][:, None]
     m.update({
         "model": model, "H": H, "h": h, "dx": dx, "dt": case.dt, "flume_length": flume,
+        "p_hat_weight": float(case.params.p_hat_weight),
         "law": law, "stroke_A": case.settings["stroke_A"], "stroke_t0": case.settings["stroke_t0"],
         "t_end": t_end, "steps": run.summary["steps"], "wall_s": wall,
         "ms_per_step": run.summary["ms_per_step"], "cg_iterations_mean": run.summary["cg_iterations_mean"],
@@ -115,7 +117,11 @@ def _figures(results, tag):
     for model, mk in (("bp", "s"), ("ip1", "o")):
         rr = [r for r in goring if r["model"] == model]
         if rr:
-            ax.plot([r["H"] for r in rr], [r["crest"] for r in rr], mk, label=f"{model.upper()}")
+            ax.plot([r["H"] for r in rr], [r["crest"] for r in rr], mk, mfc="none",
+                    label=f"{model.upper()} crest (0.05 s average)")
+            if all("crest_fit" in r for r in rr):
+                ax.plot([r["H"] for r in rr], [r["crest_fit"] for r in rr], mk,
+                        label=f"{model.upper()} fitted solitary-wave height")
     hs = np.linspace(0, 0.08, 2)
     ax.plot(hs, hs, "k-", lw=0.8, label="target")
     ax.plot(hs, 1.05 * hs, "k:", lw=0.8, label="±5 %")
@@ -131,10 +137,12 @@ def _figures(results, tag):
         ax.plot(t, e, lw=0.8, label=f"{r['model'].upper()} gauge x = 2.0 m")
         ax.plot(t, r["H"] / np.cosh(k * c * (t - r["crest_time_a"])) ** 2, "k--", lw=1,
                 label="H sech²(k(x − ct − x0))")
-        ax.set_title(f"{r['law']} H = {r['H']} m, dx = {r['dx']}: crest {r['crest']:.4f} m "
-                     f"({100 * r['crest_error']:+.1f} %), RMS {1000 * r['rms']:.2f} mm")
+        fit = f", fitted {r['crest_fit']:.4f} m" if "crest_fit" in r else ""
+        ax.set_title(f"{r['law']} H = {r['H']} m, dx = {r['dx']}, dt = {r['dt']:g} s: crest "
+                     f"{r['crest']:.4f} m ({100 * r['crest_error']:+.1f} %){fit}, RMS "
+                     f"{1000 * r['rms']:.2f} mm", fontsize=8)
         ax.set_xlabel("t (s)"); ax.set_ylabel("η (m)"); ax.legend(); ax.grid(alpha=0.3)
-        p = os.path.join(out, f"eta_{r['law']}_{r['model']}_H{r['H']}_dx{r['dx']}.png")
+        p = os.path.join(out, f"eta_{tag}_{r['law']}_{r['model']}_H{r['H']}.png")
         fig.savefig(p, dpi=110); plt.close(fig); paths.append(p)
     return paths
 
@@ -163,7 +171,8 @@ def reanalyse(path):
             r.update({k: mc[k] for k in ("celerity", "celerity_error")}, crest_b=mc["crest"],
                      crest_time_a=r["crest_time"])
         print(f"{r['law']} {r['model']} H={r['H']} dx={r['dx']}: crest {r['crest']:.4f} "
-              f"({100 * r['crest_error']:+.1f} %), at {x_b} m {r['crest_b']:.4f}; celerity "
+              f"({100 * r['crest_error']:+.1f} %), fitted {r['crest_fit']:.4f} "
+              f"({100 * r['crest_fit_error']:+.1f} %), at {x_b} m {r['crest_b']:.4f}; celerity "
               f"{100 * r['celerity_error']:+.1f} %; RMS/H {r['rms_over_H']:.3f}; tail/H "
               f"{r['tail_over_H']:.3f}; level behind {r.get('level_behind_end', float('nan')):+.4f} m")
     data["meta"]["reanalysed"] = True
@@ -180,11 +189,13 @@ def main():
     ap.add_argument("--dt", type=float, default=None, help="time step (default: the case's)")
     ap.add_argument("--models", nargs="+", default=["ip1", "bp"])
     ap.add_argument("--heights", nargs="+", type=float, default=list(HEIGHTS))
-    ap.add_argument("--flume", type=float, default=4.0)
+    ap.add_argument("--flume", type=float, default=4.0, help="flume length, m")
     ap.add_argument("--gauge-b", type=float, default=3.0,
                     help="second gauge for the celerity (below 2.0: upstream of gauge_WH, for short flumes)")
     ap.add_argument("--stroke", action="store_true",
                     help="the stroke law at H = 0.05: A = S with t0 = Goring's T and with the matched t0")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="further case keys, e.g. p_hat_weight=0 (the plain pressure gradient)")
     ap.add_argument("--tag", default=None)
     ap.add_argument("--reanalyse", metavar="JSON",
                     help="recompute the metrics and figures from the traces stored in JSON (no runs)")
@@ -195,6 +206,10 @@ def main():
     jax.config.update("jax_enable_x64", True)
     from jaxmps.wavemaker import solitary_constants
 
+    extra = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        extra[key] = float(value)
     results = []
     if args.stroke:
         for model in args.models:
@@ -202,7 +217,7 @@ def main():
                 _, _, S, T = solitary_constants(H, 0.2, 9.81)
                 for t0 in (None, T):  # None: the case default (matched peak speed)
                     results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0,
-                                       x_b=args.gauge_b))
+                                       x_b=args.gauge_b, extra=extra))
                     r = results[-1]
                     print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
                           f"crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) tail {r['tail']:.4f}",
@@ -210,9 +225,10 @@ def main():
     else:
         for model in args.models:
             for H in args.heights:
-                r = one(model, H, args.dx, args.dt, args.flume, x_b=args.gauge_b)
+                r = one(model, H, args.dx, args.dt, args.flume, x_b=args.gauge_b, extra=extra)
                 results.append(r)
                 print(f"{model} H={H} dx={args.dx}: crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) "
+                      f"fitted {r['crest_fit']:.4f} ({100 * r['crest_fit_error']:+.1f} %) "
                       f"celerity {r['celerity']:.3f} vs {r['celerity_theory']:.3f} "
                       f"({100 * r['celerity_error']:+.1f} %) RMS/H {r['rms_over_H']:.3f} "
                       f"tail/H {r['tail_over_H']:.3f} fluid {r['fluid_start']}->{r['fluid_end_active']} "
@@ -226,7 +242,7 @@ def main():
         commit = ""
     os.makedirs(RESULTS, exist_ok=True)
     meta = {"jax": jax.__version__, "device": str(jax.devices()[0]), "machine": platform.machine(),
-            "commit": commit, "dtype": "float64", "flume_length": args.flume}
+            "commit": commit, "dtype": "float64", "flume_length": args.flume, "set": extra}
     path = os.path.join(RESULTS, f"solitary_wave_{tag}.json")
     with open(path, "w") as f:
         json.dump({"meta": meta, "results": results}, f, indent=1)

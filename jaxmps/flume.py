@@ -267,6 +267,46 @@ def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
             "time_raw": float(t[int(np.argmax(eta))])}
 
 
+def fit_height(t: np.ndarray, eta: np.ndarray, H: float, h: float, t_c: float,
+               g: float = G) -> dict[str, float]:
+    """Height of the solitary wave that best fits a gauge record, m.
+
+    Least squares of eta(t) against A sech^2((t - t_a) / tau(A)) over |t - t_c| <= 2 tau(H), where
+    tau(A) = 1 / (k(A) c(A)) is the time scale of a solitary wave of height A on depth h: the
+    fitted A is a height that the whole pulse votes for, so a particle crossing the gauge column
+    (a jump of up to a spacing in the raw trace) or a splash moves it little, where the maximum
+    of a short moving average follows such a jump. Grid search: A on [0.3 H, 2 H] and t_a within
+    tau(H) / 2 of ``t_c``, then a refinement around the best pair (final steps 0.05 % of H and
+    tau / 1600); the record is thinned to at most 400 samples in the window.
+
+    Returns:
+      dict with ``height`` (A, m), ``time`` (t_a, s) and ``rms`` (m, of the fit's residual).
+    """
+    t, eta = np.asarray(t, float), np.asarray(eta, float)
+    k, c, _, _ = solitary_constants(H, h, g)
+    tau_h = 1.0 / (k * c)
+    win = np.flatnonzero(np.abs(t - t_c) <= 2.0 * tau_h)
+    win = win[::max(1, len(win) // 400)]
+    tw, ew = t[win], eta[win]
+
+    def sse(amps, shifts):
+        taus = 1.0 / (np.sqrt(3.0 * amps / (4.0 * h**3)) * np.sqrt(g * (h + amps)))  # (A,)
+        arg = (tw[None, None, :] - shifts[None, :, None]) / taus[:, None, None]  # (A, S, T)
+        return np.sum((amps[:, None, None] / np.cosh(arg) ** 2 - ew) ** 2, axis=2)
+
+    grids = [(H * np.arange(0.3, 2.0 + 1e-9, 0.005), t_c + tau_h / 40 * np.arange(-20, 21))]
+    for stage in range(2):
+        amps, shifts = grids[stage]
+        e = sse(amps, shifts)
+        ia, js = np.unravel_index(int(np.argmin(e)), e.shape)
+        best = (float(amps[ia]), float(shifts[js]), float(e[ia, js]))
+        # refine: 10x finer in A, 40x finer in time, around the coarse optimum
+        grids.append((best[0] + 0.0005 * H * np.arange(-10, 11),
+                      best[1] + tau_h / 1600 * np.arange(-40, 41)))
+    a, ts, best = best
+    return {"height": a, "time": ts, "rms": float(np.sqrt(best / max(1, len(tw))))}
+
+
 def profile_metrics(t, eta, H: float, h: float, g: float = G,
                     tail_end: float | None = None) -> dict[str, float]:
     """Crest, shape and tail of one gauge trace against the analytic solitary wave.
@@ -276,7 +316,9 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
 
     Returns:
       dict: ``crest`` (m, see :func:`crest`), ``crest_raw``, ``crest_error`` (relative to H),
-      ``crest_time`` (matched-filter peak, :func:`crest`); ``rms`` (m) of eta - H sech^2(k c (t - t_crest)) over
+      ``crest_time`` (matched-filter peak, :func:`crest`); ``crest_fit`` (m) and
+      ``crest_fit_error``: the height of the best-fitting solitary wave (:func:`fit_height`), the
+      robust reading of a noisy particle gauge; ``rms`` (m) of eta - H sech^2(k c (t - t_crest)) over
       |t - t_crest| <= 3/(kc) (the analytic wave aligned by its crest) and ``rms_over_H``;
       ``tail`` (m): max |eta| (0.05 s moving average) from t_crest + 3/(kc) (where the analytic
       wave is below 1 % of H) to ``tail_end`` (default 1 s later; end it before a reflection
@@ -291,7 +333,9 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
     tail_end = a["time"] + 3 * tau + 1.0 if tail_end is None else tail_end
     tail_win = (t > a["time"] + 3 * tau) & (t < tail_end)
     tail = float(np.max(np.abs(smooth(t, eta, 0.05)[tail_win]))) if np.any(tail_win) else float("nan")
+    fit = fit_height(t, eta, H, h, a["time"], g)
     return {"crest": a["height"], "crest_raw": a["height_raw"], "crest_error": a["height"] / H - 1,
+            "crest_fit": fit["height"], "crest_fit_error": fit["height"] / H - 1,
             "crest_time": a["time"], "rms": rms, "rms_over_H": rms / H, "tail": tail,
             "tail_over_H": tail / H}
 

@@ -28,6 +28,9 @@ PARAM_SPECS: dict[str, tuple[float, float, float, str, str]] = {
     "a0": (0.096, 0.0, 2.0, "-", "IP1 coefficient of the 0th-order (n^k - n0) term"),
     "a1": (0.96, 0.0, 2.0, "-", "IP1 coefficient of the 1st-order (n^k - n^{k-1}) term"),
     "a2": (0.96, 0.0, 2.0, "-", "IP1 coefficient of the 2nd-order (n* - 2n^k + n^{k-1}) term"),
+    "p_hat_weight": (1.0, 0.0, 1.0, "-", "weight theta of the neighbourhood minimum in the pressure "
+                     "gradient, p_j - [p_i - theta (p_i - p_hat_i)]: 1 = Koshizuka et al. 1998 (every "
+                     "pair repels; damps gravity waves), 0 = the plain p_j - p_i"),
     "p_art": (100.0, 0.0, 1e5, "Pa", "IP1 artificial pressure"),
     "p_art_cutoff": (0.7, 0.0, 1.0, "-", "IP1 artificial pressure off where n < p_art_cutoff n0"),
     "gamma": (0.01, 0.0, 1.0, "-", "IP2 weight of the PND term"),
@@ -62,6 +65,7 @@ class Params:
     alpha: jax.Array
     collision_ratio: jax.Array
     restitution: jax.Array
+    p_hat_weight: jax.Array
     a0: jax.Array
     a1: jax.Array
     a2: jax.Array

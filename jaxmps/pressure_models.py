@@ -75,17 +75,27 @@ class PressureModel(Strategy):
         return 1.0
 
     def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
-        """(N, 2) Pa/m, d/n0 sum_j (p_j - p_hat_i) r_ij w/r^2 with the neighbourhood minimum
-        p_hat_i over PPE members (Koshizuka et al. 1998); dummies take no part."""
+        """(N, 2) Pa/m, d/n0 sum_j (p_j - phi_i) r_ij w/r^2 over PPE members (dummies take no
+        part), with phi_i = p_hat_i + (1 - theta) (p_i - p_hat_i), p_hat_i the neighbourhood
+        minimum and theta = ``p_hat_weight`` (written so that theta = 1 gives p_hat_i exactly).
+
+        theta = 1 is Koshizuka et al. (1998): every pair term repels, which keeps particles from
+        clustering, but the one-body term theta (p_i - p_hat_i) sum_j r_ij w/r^2 (~ rho g l0 in
+        size, zero only on a symmetric neighbourhood) is a dissipative force on a disordered
+        arrangement: at dx = 0.01 it takes ~25 % off a solitary wave's height over 2 m
+        (``benchmarks/solitary_wave.py``). theta = 0 is the plain, linearly exact p_j - p_i.
+        theta is traced (differentiable, vmappable); no gradient flows through p_hat's choice
+        of neighbour, only through its value."""
+        theta = ctx.prm.p_hat_weight
         p_hat = ops.neighbour_min(ctx.w_grad, ctx.pairs.idx, p)
-        return ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad, phi_i=p_hat,
-                            dim=ctx.cfg.dim)
+        return ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad,
+                            phi_i=p_hat + (1.0 - theta) * (p - p_hat), dim=ctx.cfg.dim)
 
     def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         """(N, K) Pa: the antisymmetric pair coefficient c_ij = p_i + p_j of the gradient.
 
         The gradient splits exactly as d/n0 sum_j c_ij r_ij w/r^2 (antisymmetric pair forces)
-        minus d/n0 (p_i + p_hat_i) sum_j r_ij w/r^2 (a one-body term, ~0 in a full
+        minus d/n0 (p_i + phi_i) sum_j r_ij w/r^2 (a one-body term, ~0 in a full
         neighbourhood). Fluid-structure coupling (:mod:`jaxmps.elastic`) exchanges the pair part,
         so the structure receives exactly what the fluid receives from it, with the sign
         flipped; on a lattice a uniform p gives exactly p per unit face."""

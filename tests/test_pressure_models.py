@@ -121,3 +121,32 @@ def test_ip2_source_splits_into_divergence_and_pnd_terms(hydro_case):
     np.testing.assert_allclose(src(df_weight=0.99, gamma=0.01), 0.99 * div_only + pnd_only,
                                rtol=1e-12, atol=1e-9 * np.abs(div_only).max())
     assert np.abs(div_only).max() > 0
+
+
+@pytest.mark.parametrize("model", ["bp", "ip1"])
+def test_gradient_forms_on_a_linear_pressure(hydro_case, model):
+    """A linear field p = p0 + a x + b z on the lattice: the plain gradient (``p_hat_weight``
+    theta = 0, p_j - p_i) is exact on full interior neighbourhoods; Koshizuka's (theta = 1,
+    p_j - p_hat_i) adds the one-body term (p_i - p_hat_i) sum_j r_ij w/r^2, zero on a symmetric
+    neighbourhood too but not where it is incomplete (next to the free surface and the walls);
+    theta in between is linear in theta (a traced leaf: one compilation for all values)."""
+    ctx = _context(hydro_case)
+    x = np.asarray(hydro_case.state.position)
+    a, b = 300.0, -9810.0  # Pa/m
+    p = jnp.asarray(20000.0 + a * x[:, 0] + b * x[:, 1])
+    fluid = np.asarray(hydro_case.state.kind) == 0
+    interior = fluid & (np.asarray(ctx.n_star) > 0.999 * hydro_case.cfg.n0_pnd)
+    interior &= x[:, 1] < x[fluid, 1].max() - 3 * hydro_case.cfg.l0
+    # IP1's artificial pressure pair term is zero at rest on full neighbourhoods (above)
+    g = {th: np.asarray(MODELS[model].pressure_gradient(
+        dataclasses.replace(ctx, prm=ctx.prm.replace(p_hat_weight=th)), p)) for th in (0.0, 0.5, 1.0)}
+    np.testing.assert_allclose(g[0.0][interior], np.broadcast_to([a, b], (interior.sum(), 2)),
+                               rtol=1e-9, atol=1e-6 * abs(b))
+    np.testing.assert_allclose(g[1.0][interior], g[0.0][interior], rtol=0, atol=1e-6 * abs(b))
+    assert np.abs(g[1.0] - g[0.0])[fluid].max() > 0.1 * abs(b)
+    np.testing.assert_allclose(g[0.5], 0.5 * (g[0.0] + g[1.0]), rtol=1e-9, atol=1e-9 * abs(b))
+    # theta = 1 is Koshizuka's form exactly
+    p_hat = ops.neighbour_min(ctx.w_grad, ctx.pairs.idx, p)
+    ref = ops.gradient(ctx.pairs, ctx.w_grad, p, hydro_case.cfg.n0_grad, phi_i=p_hat)
+    if model == "bp":
+        np.testing.assert_array_equal(g[1.0], np.asarray(ref))

@@ -89,6 +89,27 @@ def test_default_stroke_matches_the_wave_volume_and_peak_speed():
     assert np.pi * A / (2 * t0) == pytest.approx(c * H / (h + H), rel=1e-12)
 
 
+@pytest.mark.parametrize("H_true", (0.035, 0.05, 0.07))
+def test_fitted_height_reads_through_particle_gauge_noise(H_true):
+    """A synthetic gauge record of a solitary wave of height H_true (sampled every 1 ms) with the
+    noise of a particle gauge (steps of half a spacing, l0 = 0.01, on 20 % of samples, plus
+    1 mm white noise): the fitted height is within 1 % of H_true and its time within 5 ms,
+    from a start guess H = 0.05 m; on the clean record it is exact to 0.05 % (its grid step)."""
+    k, c, _, _ = solitary_constants(H_true, h, G)
+    t = np.arange(0.0, 5.0, 1e-3)
+    eta = H_true / np.cosh(k * c * (t - 2.5)) ** 2
+    rng = np.random.default_rng(3)
+    noisy = (eta + 0.005 * (rng.random(t.size) < 0.2) * rng.choice([-1.0, 1.0], t.size)
+             + 0.001 * rng.standard_normal(t.size))
+    clean = flume.fit_height(t, eta, 0.05, h, 2.45)
+    assert abs(clean["height"] / H_true - 1) < 5e-4 and abs(clean["time"] - 2.5) < 1e-3, clean
+    fit = flume.fit_height(t, noisy, 0.05, h, 2.47)
+    assert abs(fit["height"] / H_true - 1) < 0.01, fit
+    assert abs(fit["time"] - 2.5) < 5e-3, fit
+    m = flume.profile_metrics(t, noisy, 0.05, h)
+    assert m["crest_fit"] == pytest.approx(flume.fit_height(t, noisy, 0.05, h, m["crest_time"])["height"])
+
+
 # ------------------------------------------------------------------------------------------------
 # geometry and validation
 
@@ -232,6 +253,7 @@ def test_coarse_solitary_wave_height_and_celerity(wave_case, wave_run):
     info = {k: round(v, 4) for k, v in m.items()} | {"celerity_error": mc["celerity_error"]}
     print("coarse solitary wave:", info)
     assert abs(m["crest_error"]) < 0.20, info
+    assert abs(m["crest_fit_error"]) < 0.20, info
     assert abs(mc["celerity_error"]) < 0.06, info
     assert m["rms_over_H"] < 0.25, info
     k, c, _, _ = solitary_constants(H_RUN, h, G)

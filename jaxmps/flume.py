@@ -289,22 +289,18 @@ def fit_height(t: np.ndarray, eta: np.ndarray, H: float, h: float, t_c: float,
     win = win[::max(1, len(win) // 400)]
     tw, ew = t[win], eta[win]
 
-    def sse(amps, shifts):
-        taus = 1.0 / (np.sqrt(3.0 * amps / (4.0 * h**3)) * np.sqrt(g * (h + amps)))  # (A,)
-        arg = (tw[None, None, :] - shifts[None, :, None]) / taus[:, None, None]  # (A, S, T)
-        return np.sum((amps[:, None, None] / np.cosh(arg) ** 2 - ew) ** 2, axis=2)
-
-    grids = [(H * np.arange(0.3, 2.0 + 1e-9, 0.005), t_c + tau_h / 40 * np.arange(-20, 21))]
-    for stage in range(2):
-        amps, shifts = grids[stage]
-        e = sse(amps, shifts)
+    def best(amps, shifts):
+        """(A, t_a, sum of squares) of the grid pair with the least squares."""
+        kk, cc, _, _ = solitary_constants(amps, h, g)
+        arg = (tw[None, None, :] - shifts[None, :, None]) * (kk * cc)[:, None, None]  # (A, S, T)
+        e = np.sum((amps[:, None, None] / np.cosh(arg) ** 2 - ew) ** 2, axis=2)
         ia, js = np.unravel_index(int(np.argmin(e)), e.shape)
-        best = (float(amps[ia]), float(shifts[js]), float(e[ia, js]))
-        # refine: 10x finer in A, 40x finer in time, around the coarse optimum
-        grids.append((best[0] + 0.0005 * H * np.arange(-10, 11),
-                      best[1] + tau_h / 1600 * np.arange(-40, 41)))
-    a, ts, best = best
-    return {"height": a, "time": ts, "rms": float(np.sqrt(best / max(1, len(tw))))}
+        return float(amps[ia]), float(shifts[js]), float(e[ia, js])
+
+    a, ts, _ = best(H * np.arange(0.3, 2.0 + 1e-9, 0.005), t_c + tau_h / 40 * np.arange(-20, 21))
+    # refine: 10x finer in A, 40x finer in time, around the coarse optimum
+    a, ts, sq = best(a + 0.0005 * H * np.arange(-10, 11), ts + tau_h / 1600 * np.arange(-40, 41))
+    return {"height": a, "time": ts, "rms": float(np.sqrt(sq / max(1, len(tw))))}
 
 
 def profile_metrics(t, eta, H: float, h: float, g: float = G,

@@ -32,6 +32,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .params import Params
 from .strategy import Strategy
@@ -48,9 +49,14 @@ def gravity(prm: Params) -> jax.Array:
 def solitary_constants(H, h, g):
     """(k 1/m, c m/s, S m, T s) of a solitary wave of height H (m) on depth h (m).
 
-    Works on floats and traced arrays alike.
+    Works on floats, NumPy arrays (elementwise) and traced arrays alike.
     """
-    sqrt = jnp.sqrt if isinstance(H, jax.Array) or isinstance(h, jax.Array) else math.sqrt
+    if isinstance(H, jax.Array) or isinstance(h, jax.Array):
+        sqrt = jnp.sqrt
+    elif isinstance(H, np.ndarray) or isinstance(h, np.ndarray):
+        sqrt = np.sqrt
+    else:
+        sqrt = math.sqrt
     k = sqrt(3.0 * H / (4.0 * h**3))
     c = sqrt(g * (h + H))
     S = 2.0 * H / (k * h)

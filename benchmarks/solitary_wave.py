@@ -29,6 +29,25 @@ RESULTS = os.path.join(HERE, "results")
 HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
 
 
+def _gauge_metrics(t, a, b, x_b, H, h, flume):
+    """:func:`jaxmps.flume.wave_metrics` of the traces ``a`` (x = 2.0 m) and ``b`` (x = x_b):
+    crest and shape at 2.0 m, celerity between the two (b upstream of 2.0 m when x_b < 2), and
+    the tail up to the end-wall reflection's return."""
+    from jaxmps import flume as fl
+
+    k, c = fl.solitary_constants(H, h, fl.G)[:2]
+    tau = 1.0 / (k * c)
+    tc2 = fl.crest_time(2.0, H, h)
+    tail_end = min(tc2 + 3 * tau + 1.0, tc2 + 2 * (flume - 2.0) / c - 3 * tau)
+    if x_b > 2.0:
+        return fl.wave_metrics(t, a, b, 2.0, x_b, H, h, tail_end=tail_end)
+    m = fl.profile_metrics(t, a, H, h, tail_end=tail_end)
+    mc = fl.wave_metrics(t, b, a, x_b, 2.0, H, h)
+    m.update({k: mc[k] for k in ("celerity", "celerity_theory", "celerity_error")},
+             crest_time_a=m["crest_time"], crest_b=mc["crest"])
+    return m
+
+
 def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, extra=None):
     import jaxmps
     from jaxmps import flume as fl
@@ -57,15 +76,12 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, 
     wall = time.perf_counter() - t_wall
     t, e2 = run.probes["gauge_WH"]
     _, e3 = run.probes["gauge_1"]
+    _, v2 = run.probes["volume_WH"]
+    _, v3 = run.probes["volume_1"]
     _, xp = run.probes["paddle_x"]
-    tail_end = min(tc2 + 3 * tau + 1.0, t_refl)
-    if x_b > 2.0:
-        m = fl.wave_metrics(t, e2, e3, 2.0, x_b, H, h, tail_end=tail_end)
-    else:  # a short flume: celerity from the gauge upstream of 2.0 m
-        m = {**fl.profile_metrics(t, e2, H, h, tail_end=tail_end)}
-        mc = fl.wave_metrics(t, e3, e2, x_b, 2.0, H, h)
-        m.update({k: mc[k] for k in ("celerity", "celerity_theory", "celerity_error")},
-                 crest_time_a=m["crest_time"], crest_b=mc["crest"])
+    m = _gauge_metrics(t, e2, e3, x_b, H, h, flume)
+    # the same from the volume gauges (water volume over the gauge, blind to surface swelling)
+    m.update({f"vol_{k}": v for k, v in _gauge_metrics(t, v2, v3, x_b, H, h, flume).items()})
     m["x_b"] = x_b
     s = run.state
     fluid = np.asarray(s.kind) == Kind.FLUID
@@ -83,7 +99,8 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, 
         "min_gap_to_paddle_over_dx": float(frames_x.min() / dx),
         "min_fluid_z_over_dx": float(x[fluid, 1].min() / dx),
         "paddle_final": float(xp[-1]),
-        "trace": {"t": t[::5].tolist(), "eta_2m": e2[::5].tolist(), "eta_b": e3[::5].tolist()},
+        "trace": {"t": t[::5].tolist(), "eta_2m": e2[::5].tolist(), "eta_b": e3[::5].tolist(),
+                  "vol_2m": v2[::5].tolist(), "vol_b": v3[::5].tolist()},
     })
     # surface profile (highest fluid particle per 2 dx bin) at the frame nearest the crest's
     # passage at 2.0 m, and at the last frame: is the level behind the wave back at h?
@@ -122,6 +139,9 @@ def _figures(results, tag):
             if all("crest_fit" in r for r in rr):
                 ax.plot([r["H"] for r in rr], [r["crest_fit"] for r in rr], mk,
                         label=f"{model.upper()} fitted solitary-wave height")
+            if all("vol_crest_fit" in r for r in rr):
+                ax.plot([r["H"] for r in rr], [r["vol_crest_fit"] for r in rr], mk, ms=9,
+                        mfc="none", mew=1.5, label=f"{model.upper()} fitted, volume gauge")
     hs = np.linspace(0, 0.08, 2)
     ax.plot(hs, hs, "k-", lw=0.8, label="target")
     ax.plot(hs, 1.05 * hs, "k:", lw=0.8, label="±5 %")
@@ -134,7 +154,9 @@ def _figures(results, tag):
         t, e = np.asarray(r["trace"]["t"]), np.asarray(r["trace"]["eta_2m"])
         k, c, _, _ = solitary_constants(r["H"], r["h"], 9.81)
         fig, ax = plt.subplots(figsize=(7, 3.5))
-        ax.plot(t, e, lw=0.8, label=f"{r['model'].upper()} gauge x = 2.0 m")
+        ax.plot(t, e, lw=0.8, label=f"{r['model'].upper()} gauge x = 2.0 m (highest particle)")
+        if "vol_2m" in r["trace"]:
+            ax.plot(t, r["trace"]["vol_2m"], lw=1.2, label="volume gauge x = 2.0 m")
         ax.plot(t, r["H"] / np.cosh(k * c * (t - r["crest_time_a"])) ** 2, "k--", lw=1,
                 label="H sech²(k(x − ct − x0))")
         fit = f", fitted {r['crest_fit']:.4f} m" if "crest_fit" in r else ""
@@ -158,23 +180,19 @@ def reanalyse(path):
         a = np.asarray(r["trace"]["eta_2m"])
         b = np.asarray(r["trace"].get("eta_b", r["trace"].get("eta_3m")))
         x_b = r.get("x_b", 3.0)
-        k, c = fl.solitary_constants(r["H"], r["h"], fl.G)[:2]
-        tau = 1.0 / (k * c)
-        tc2 = fl.crest_time(2.0, r["H"], r["h"])
-        t_refl = tc2 + 2 * (r["flume_length"] - 2.0) / c - 3 * tau
-        tail_end = min(tc2 + 3 * tau + 1.0, t_refl)
-        if x_b > 2.0:
-            r.update(fl.wave_metrics(t, a, b, 2.0, x_b, r["H"], r["h"], tail_end=tail_end))
-        else:
-            r.update(fl.profile_metrics(t, a, r["H"], r["h"], tail_end=tail_end))
-            mc = fl.wave_metrics(t, b, a, x_b, 2.0, r["H"], r["h"])
-            r.update({k: mc[k] for k in ("celerity", "celerity_error")}, crest_b=mc["crest"],
-                     crest_time_a=r["crest_time"])
+        r.update(_gauge_metrics(t, a, b, x_b, r["H"], r["h"], r["flume_length"]))
+        if "vol_2m" in r["trace"]:
+            va, vb = (np.asarray(r["trace"][k]) for k in ("vol_2m", "vol_b"))
+            r.update({f"vol_{k}": v for k, v in _gauge_metrics(t, va, vb, x_b, r["H"], r["h"],
+                                                                 r["flume_length"]).items()})
         print(f"{r['law']} {r['model']} H={r['H']} dx={r['dx']}: crest {r['crest']:.4f} "
               f"({100 * r['crest_error']:+.1f} %), fitted {r['crest_fit']:.4f} "
               f"({100 * r['crest_fit_error']:+.1f} %), at {x_b} m {r['crest_b']:.4f}; celerity "
               f"{100 * r['celerity_error']:+.1f} %; RMS/H {r['rms_over_H']:.3f}; tail/H "
-              f"{r['tail_over_H']:.3f}; level behind {r.get('level_behind_end', float('nan')):+.4f} m")
+              f"{r['tail_over_H']:.3f}; level behind {r.get('level_behind_end', float('nan')):+.4f} m"
+              + (f"; volume gauge: crest {100 * r['vol_crest_error']:+.1f} %, fitted "
+                 f"{100 * r['vol_crest_fit_error']:+.1f} %, celerity {100 * r['vol_celerity_error']:+.1f} %"
+                 if "vol_crest" in r else ""))
     data["meta"]["reanalysed"] = True
     with open(path, "w") as f:
         json.dump(data, f, indent=1)
@@ -231,7 +249,9 @@ def main():
                       f"fitted {r['crest_fit']:.4f} ({100 * r['crest_fit_error']:+.1f} %) "
                       f"celerity {r['celerity']:.3f} vs {r['celerity_theory']:.3f} "
                       f"({100 * r['celerity_error']:+.1f} %) RMS/H {r['rms_over_H']:.3f} "
-                      f"tail/H {r['tail_over_H']:.3f} fluid {r['fluid_start']}->{r['fluid_end_active']} "
+                      f"tail/H {r['tail_over_H']:.3f} | volume gauge: crest {100 * r['vol_crest_error']:+.1f} % "
+                      f"fitted {100 * r['vol_crest_fit_error']:+.1f} % celerity "
+                      f"{100 * r['vol_celerity_error']:+.1f} % | fluid {r['fluid_start']}->{r['fluid_end_active']} "
                       f"gap {r['min_gap_to_paddle_over_dx']:.2f} dx  {r['ms_per_step']:.0f} ms/step "
                       f"{r['wall_s']:.0f} s", flush=True)
     tag = args.tag or f"{'stroke' if args.stroke else 'goring'}_dx{args.dx}"

@@ -13,7 +13,10 @@ Geometry on the square lattice of spacing l0 (conventions of :mod:`jaxmps.bounda
   that depth.
 
 Probes: ``paddle_x`` (paddle displacement, m), ``gauge_WH`` (eta at x = 2.0 m from the paddle's rest
-position) and ``gauge_1 ..`` at the ``gauges`` positions (:class:`~jaxmps.probes.WaveGauge`).
+position) and ``gauge_1 ..`` at the ``gauges`` positions (:class:`~jaxmps.probes.WaveGauge`: the
+highest particle), and at the same places ``volume_WH``, ``volume_1 ..``
+(:class:`~jaxmps.probes.VolumeGauge`: the water volume over the gauge, blind to particles that
+rise or spread at the surface without adding water).
 """
 from __future__ import annotations
 
@@ -23,13 +26,16 @@ import numpy as np
 
 from . import boundaries
 from .cases import CaseSpec, Geometry, _layers
-from .probes import PaddleDisplacement, WaveGauge
+from .probes import PaddleDisplacement, VolumeGauge, WaveGauge, gauge_window
 from .state import Kind
 from .validation import ConfigError, Key
 from .wavemaker import LAWS, PistonMotion, get_law, peak_speed, solitary_constants
 
 #: position of the study's wave gauge WH, m from the paddle's rest position
 GAUGE_WH = 2.0
+#: standard deviation of the volume gauges' Gaussian window, in spacings (at dx = 0.01 the crest
+#: of H = 0.07 m is lowered by 0.15 %)
+VOLUME_GAUGE_SIGMA = 1.5
 #: Breaking limit of a solitary wave, H / h (McCowan 0.78)
 BREAKING = 0.78
 G = 9.81
@@ -166,9 +172,14 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
         f"paddle displacement from its rest face x = 0 (wall particle #{start}), {law} law"))]
     rule = (f"eta = highest fluid particle with >= {WaveGauge.min_neighbors} fluid neighbours "
             f"within |x - x_g| <= dx, minus the still level z = {h:.4f} m")
-    probes.append(WaveGauge("gauge_WH", GAUGE_WH, h, l0, description=f"x = {GAUGE_WH} m: {rule}"))
-    for n, xg in enumerate(s["gauges"], 1):
-        probes.append(WaveGauge(f"gauge_{n}", float(xg), h, l0, description=f"x = {xg:g} m: {rule}"))
+    b = VOLUME_GAUGE_SIGMA * l0
+    vrule = (f"eta = l0^2 sum K(x_i - x_g) over fluid particles (Gaussian window, sigma {b:g} m), "
+             f"minus the same sum at rest: the water volume over the gauge")
+    for name, vname, xg in [("gauge_WH", "volume_WH", GAUGE_WH)] + [
+            (f"gauge_{n}", f"volume_{n}", float(x)) for n, x in enumerate(s["gauges"], 1)]:
+        probes.append(WaveGauge(name, xg, h, l0, description=f"x = {xg:g} m: {rule}"))
+        ref = l0 * l0 * float(np.sum(gauge_window(fluid[:, 0], xg, b)))
+        probes.append(VolumeGauge(vname, xg, b, l0 * l0, ref, description=f"x = {xg:g} m: {vrule}"))
 
     pad = (layers + 1) * l0
     lo = (x_lo - pad, -(layers - 1) * l0 - pad)

@@ -7,6 +7,7 @@ they need; the driver stores each as ``/probes/<name>`` in the run file.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
@@ -150,6 +151,50 @@ class WaveGauge:
         return _max_over_connected_fluid(state, cfg, jnp.abs(px - self.x) <= self.half_width,
                                          z, self.min_neighbors) - self.still_level
 
+
+
+def gauge_window(x, x_g: float, sigma: float):
+    """Gaussian window exp(-s^2 / (2 sigma^2)) / (sigma sqrt(2 pi)) at s = x - x_g, cut at |s| = 5
+    sigma, 1/m. Works on NumPy and JAX arrays.
+
+    Why Gaussian: sampled at particles x_i = X_i + xi(X_i) displaced smoothly from a lattice of
+    spacing l0, l0 sum_i K(x_i - x_g) differs from the continuum integral by the window's spectrum
+    near 2 pi / l0, exp(-2 (pi sigma / l0)^2), about 1e-19 at sigma = 1.5 l0, and the cut by
+    erfc(5 / sqrt 2) = 6e-7. A compact cos^2 (Hann) window of half-width 4 l0 is exact on the
+    undisturbed lattice but misreads such a smooth compression by up to 4 % (its spectrum decays
+    only as the cube of the frequency)."""
+    xp = jnp if isinstance(x, jax.Array) else __import__("numpy")
+    u = (x - x_g) / sigma
+    return xp.where(xp.abs(u) < 5.0, xp.exp(-0.5 * u * u), 0.0) / (sigma * math.sqrt(2.0 * math.pi))
+
+
+@dataclasses.dataclass(frozen=True)
+class VolumeGauge:
+    """Water-column elevation at ``x`` from the fluid volume over it, m (a mass-based gauge).
+
+    eta = area * sum_i K(x_i - x) - reference over active fluid particles, with K the Gaussian
+    window of :func:`gauge_window` (standard deviation ``sigma``, m) and ``area`` = l0^2 the
+    volume per unit width each particle stands for. ``reference`` is the same sum over the initial
+    particles, so the gauge reads 0 at rest on any bed. Where the surface is single-valued (no
+    overturning, no splash, no entrained air) the water between bed and surface has volume
+    h + eta per unit length and this is the elevation; it does not see particles that rise or
+    spread at the free surface without adding water, which :class:`WaveGauge` (highest particle)
+    does. The window smooths eta: for a solitary wave the crest is lowered by about (k sigma)^2 of
+    H (0.15 % for H = 0.07 m on h = 0.2 m at sigma = 0.015 m).
+    """
+
+    name: str
+    x: float
+    sigma: float
+    area: float
+    reference: float
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        fluid = state.active & (state.kind == Kind.FLUID)
+        w = gauge_window(state.position[:, 0], self.x, self.sigma)
+        return self.area * jnp.sum(jnp.where(fluid, w, 0.0)) - self.reference
 
 # ------------------------------------------------------------------------------------------------
 # elastic structure (jaxmps.elastic): read from state.solid

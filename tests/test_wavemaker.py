@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxmps
-from jaxmps import boundaries, flume
+from jaxmps import boundaries, flume, probes
 from jaxmps.cli import main
 from jaxmps.state import Kind
 from jaxmps.validation import ConfigError
@@ -109,6 +109,64 @@ def test_fitted_height_reads_through_particle_gauge_noise(H_true):
     m = flume.profile_metrics(t, noisy, 0.05, h)
     assert m["crest_fit"] == pytest.approx(flume.fit_height(t, noisy, 0.05, h, m["crest_time"])["height"])
 
+
+
+# ------------------------------------------------------------------------------------------------
+# the volume gauge on synthetic particle sets (no simulation)
+
+def _lattice_state(x, z):
+    from types import SimpleNamespace
+    n = len(x)
+    return SimpleNamespace(position=jnp.stack([jnp.asarray(x), jnp.asarray(z)], 1),
+                           active=jnp.ones(n, bool), kind=jnp.full(n, Kind.FLUID, jnp.int8))
+
+
+@pytest.mark.parametrize("sigma", [1.0, 1.5, 2.0])
+def test_gauge_window_is_a_partition_of_unity_on_the_lattice(sigma):
+    """l0 sum_k K(k l0 + delta - x_g) = 1 within the 5-sigma cut (6e-7) for any offset delta."""
+    l0 = 0.01
+    for delta in np.random.default_rng(int(4 * sigma)).uniform(0, l0, 7):
+        x = np.arange(-50, 51) * l0 + delta
+        w = probes.gauge_window(x, 0.0, sigma * l0)
+        assert l0 * float(np.sum(w)) == pytest.approx(1.0, abs=3e-6)
+
+
+def test_volume_gauge_reads_the_water_volume_not_the_surface_particles():
+    """On a still lattice (20 rows, l0 = 0.01) the gauge reads its depth; particles moved up or
+    down within their column do not change it; one more row of particles reads +l0; a horizontal
+    compression x = X + eps sin(kX) reads h (integral of K(X + eps sin kX - x_g) dX - 1), the
+    continuity solution smoothed by the window (quadrature on a 100x finer grid), within 0.1 % of
+    its amplitude h eps k (a compact cos^2 window of 4 l0 misses it by 4 %)."""
+    l0, rows, b = 0.01, 20, 0.015
+    X, Z = np.meshgrid(np.arange(-100, 101) * l0, np.arange(1, rows + 1) * l0, indexing="ij")
+    X, Z = X.ravel(), Z.ravel()
+    g = probes.VolumeGauge("v", 0.003, b, l0 * l0, 0.0)
+    h = rows * l0
+    assert float(g(_lattice_state(X, Z), None)) == pytest.approx(h, abs=1e-6 * h)
+    swell = Z + np.where(Z > h - 2.5 * l0, np.random.default_rng(0).uniform(0, 0.5 * l0, Z.shape), 0)
+    assert float(g(_lattice_state(X, swell), None)) == float(g(_lattice_state(X, Z), None))
+    top = np.arange(-100, 101) * l0
+    more = _lattice_state(np.concatenate([X, top]), np.concatenate([Z, np.full(top.shape, h + l0)]))
+    assert float(g(more, None)) == pytest.approx(h + l0, abs=1e-6 * h)
+    eps, k = 0.2 * l0, 2 * np.pi / 0.5
+    for x_g in (0.0, 0.06, 0.125):
+        gx = probes.VolumeGauge("v", x_g, b, l0 * l0, h)
+        eta = float(gx(_lattice_state(X + eps * np.sin(k * X), Z), None))
+        Xf = np.arange(-1.0, 1.0, l0 / 100)
+        ref = h * (np.sum(probes.gauge_window(Xf + eps * np.sin(k * Xf), x_g, b)) * l0 / 100 - 1)
+        assert abs(ref) > 0.5 * h * eps * k * abs(np.cos(k * x_g)) - 1e-12
+        assert eta == pytest.approx(ref, abs=0.001 * h * eps * k)
+
+
+def test_flume_volume_gauges_read_zero_at_rest():
+    """Each gauge of the solitary_wave case has a volume twin whose reference is the still water
+    it covers (h here, on the flat bed)."""
+    case = jaxmps.make_case("solitary_wave", dx=0.04, flume_length=3.0, gauges=(2.5,))
+    vols = {p.name: p for p in case.probes if isinstance(p, probes.VolumeGauge)}
+    assert sorted(vols) == ["volume_1", "volume_WH"]
+    for p in vols.values():
+        assert p.reference == pytest.approx(case.settings["depth_built"], rel=1e-5)
+        assert float(p(case.state, case.cfg)) == pytest.approx(0.0, abs=1e-12)
 
 # ------------------------------------------------------------------------------------------------
 # geometry and validation
@@ -259,6 +317,26 @@ def test_coarse_solitary_wave_height_and_celerity(wave_case, wave_run):
     k, c, _, _ = solitary_constants(H_RUN, h, G)
     ahead = t < flume.crest_time(X_B, H_RUN, h) - 4.5 / (k * c)
     assert np.max(np.abs(e_b[ahead])) < 0.3 * wave_case.cfg.l0 + 0.02 * H_RUN, info
+
+
+def test_coarse_solitary_wave_volume_gauges(wave_case, wave_run):
+    """The volume gauges (water volume over the gauge) on the same run: they read the still water
+    ahead of the wave within 0.1 dx, give the same celerity within 6 %, and a crest below the
+    highest-particle gauge's (which also sees the surface particles rise: at dx = 0.025 the
+    volume crest is ~ -23 % against the highest particle's ~ -9 %); within 30 % of H here."""
+    t, v_a = wave_run.probes["volume_1"]
+    _, v_b = wave_run.probes["volume_2"]
+    _, e_b = wave_run.probes["gauge_2"]
+    mv = flume.wave_metrics(t, v_a, v_b, X_A, X_B, H_RUN, h)
+    me = flume.profile_metrics(t, e_b, H_RUN, h)
+    info = {k: round(mv[k], 4) for k in ("crest_error", "crest_fit_error", "celerity_error")}
+    print("coarse solitary wave, volume gauges:", info)
+    k, c, _, _ = solitary_constants(H_RUN, h, G)
+    ahead = t < flume.crest_time(X_B, H_RUN, h) - 4.5 / (k * c)
+    assert np.max(np.abs(v_b[ahead])) < 0.1 * wave_case.cfg.l0, info
+    assert abs(mv["celerity_error"]) < 0.06, info
+    assert abs(mv["crest_error"]) < 0.30 and abs(mv["crest_fit_error"]) < 0.30, info
+    assert mv["crest"] < me["crest"], info
 
 
 def test_ip2_sees_the_wall_velocity_in_its_divergence_source():

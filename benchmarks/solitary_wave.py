@@ -148,7 +148,7 @@ def _figures(results, tag):
     ax.plot(hs, 0.95 * hs, "k:", lw=0.8)
     ax.set_xlabel("target H (m)"); ax.set_ylabel("computed crest at x = 2.0 m (m)")
     ax.set_title(f"Fig. 4 analogue, dx = {results[0]['dx']}")
-    ax.legend(); ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right"); ax.grid(alpha=0.3)
     p = os.path.join(out, f"fig4_{tag}.png"); fig.savefig(p, dpi=120); plt.close(fig); paths.append(p)
     for r in results:
         t, e = np.asarray(r["trace"]["t"]), np.asarray(r["trace"]["eta_2m"])
@@ -217,9 +217,19 @@ def main():
     ap.add_argument("--tag", default=None)
     ap.add_argument("--reanalyse", metavar="JSON",
                     help="recompute the metrics and figures from the traces stored in JSON (no runs)")
+    ap.add_argument("--merge", nargs="+", metavar="JSON",
+                    help="one Fig. 4 from several results files (e.g. BP and IP1 run apart), "
+                         "written as fig4_<tag>.png (no runs)")
     args = ap.parse_args()
     if args.reanalyse:
         return reanalyse(args.reanalyse)
+    if args.merge:
+        results = []
+        for path in args.merge:
+            with open(path) as f:
+                results += json.load(f)["results"]
+        print("figure", _figures(results, args.tag or "merged")[0])
+        return None
     import jax
     jax.config.update("jax_enable_x64", True)
     from jaxmps.wavemaker import solitary_constants

@@ -11,6 +11,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import operators as ops
 from .config import StaticConfig
@@ -42,8 +43,6 @@ def sensor_weights(z_nodes, z_center: float, size: float, samples: int = 33):
 
     ``size = 0`` is a point sensor (interpolation between the two nearest particles). Returns
     (indices into z_nodes, weights summing to 1), nonzero weights only."""
-    import numpy as np
-
     z_nodes = np.asarray(z_nodes, float)
     zs = z_center + size * (np.linspace(-0.5, 0.5, samples) if size > 0 else np.zeros(1))
     zs = np.clip(zs, z_nodes[0], z_nodes[-1])
@@ -152,7 +151,6 @@ class WaveGauge:
                                          z, self.min_neighbors) - self.still_level
 
 
-
 def gauge_window(x, x_g: float, sigma: float):
     """Gaussian window exp(-s^2 / (2 sigma^2)) / (sigma sqrt(2 pi)) at s = x - x_g, cut at |s| = 5
     sigma, 1/m. Works on NumPy and JAX arrays.
@@ -163,7 +161,7 @@ def gauge_window(x, x_g: float, sigma: float):
     erfc(5 / sqrt 2) = 6e-7. A compact cos^2 (Hann) window of half-width 4 l0 is exact on the
     undisturbed lattice but misreads such a smooth compression by up to 4 % (its spectrum decays
     only as the cube of the frequency)."""
-    xp = jnp if isinstance(x, jax.Array) else __import__("numpy")
+    xp = jnp if isinstance(x, jax.Array) else np
     u = (x - x_g) / sigma
     return xp.where(xp.abs(u) < 5.0, xp.exp(-0.5 * u * u), 0.0) / (sigma * math.sqrt(2.0 * math.pi))
 
@@ -195,6 +193,7 @@ class VolumeGauge:
         fluid = state.active & (state.kind == Kind.FLUID)
         w = gauge_window(state.position[:, 0], self.x, self.sigma)
         return self.area * jnp.sum(jnp.where(fluid, w, 0.0)) - self.reference
+
 
 # ------------------------------------------------------------------------------------------------
 # elastic structure (jaxmps.elastic): read from state.solid

@@ -385,6 +385,11 @@ def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
     4 l0 (performance.md: 17-18 iterations whatever dx), grown by 1.25x until the coarse
     problem holds at most 512 unknowns, since its dense Cholesky factorisation costs ~n^3/3
     flops every step (~1 ms at n = 416 on one CPU core)."""
+    if 0.0 < s["coarse_cell"] < 1.0:
+        # an aggregate smaller than a spacing holds at most one particle (and a tiny one
+        # overflows the cell index): no coarse correction, only cost
+        raise ConfigError(f"coarse_cell={s['coarse_cell']:g} l0 is below one spacing; use 0 "
+                          f"(auto, 4 l0 or more) or a size >= 1 l0")
     cell = s["coarse_cell"] or 4.0
     cap = s["coarse_capacity"] or _coarse_capacity(geo, l0 * cell)
     if not s["coarse_cell"] and not s["coarse_capacity"]:  # both auto

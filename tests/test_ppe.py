@@ -8,6 +8,7 @@ import pytest
 from jaxmps import ppe, solver
 from jaxmps import operators as ops
 from jaxmps.pressure_models import StepContext
+from jaxmps.validation import ConfigError
 
 
 @pytest.fixture(scope="module")
@@ -121,6 +122,8 @@ def test_coarse_level_is_sized_from_the_layout_and_bounded():
     assert fine.cfg.coarse_cell > 4.0 and fine.cfg.coarse_capacity <= 512
     fixed = jaxmps.make_case("dam_break", dx=0.02, coarse_cell=3.0, coarse_capacity=64)
     assert (fixed.cfg.coarse_cell, fixed.cfg.coarse_capacity) == (3.0, 64)
+    with pytest.raises(ConfigError, match="coarse_cell"):  # 1e-300 overflowed the cell index
+        jaxmps.make_case("dam_break", dx=0.04, coarse_cell=1e-300)
 
 
 def test_blas_threads_limited_at_import():

@@ -29,16 +29,24 @@ RESULTS = os.path.join(HERE, "results")
 HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
 
 
-def _gauge_metrics(t, a, b, x_b, H, h, flume):
-    """:func:`jaxmps.flume.wave_metrics` of the traces ``a`` (x = 2.0 m) and ``b`` (x = x_b):
-    crest and shape at 2.0 m, celerity between the two (b upstream of 2.0 m when x_b < 2), and
-    the tail up to the end-wall reflection's return."""
+def _tail_end(H, h, flume):
+    """End of the tail window at 2.0 m, s: 1 s after the crest + 3 tau has passed, or earlier
+    when the end wall's reflection comes back to the gauge (3 tau before its crest)."""
     from jaxmps import flume as fl
 
     k, c = fl.solitary_constants(H, h, fl.G)[:2]
     tau = 1.0 / (k * c)
     tc2 = fl.crest_time(2.0, H, h)
-    tail_end = min(tc2 + 3 * tau + 1.0, tc2 + 2 * (flume - 2.0) / c - 3 * tau)
+    return min(tc2 + 3 * tau + 1.0, tc2 + 2 * (flume - 2.0) / c - 3 * tau)
+
+
+def _gauge_metrics(t, a, b, x_b, H, h, flume):
+    """:func:`jaxmps.flume.wave_metrics` of the traces ``a`` (x = 2.0 m) and ``b`` (x = x_b):
+    crest and shape at 2.0 m, celerity between the two (b upstream of 2.0 m when x_b < 2), and
+    the tail up to :func:`_tail_end`."""
+    from jaxmps import flume as fl
+
+    tail_end = _tail_end(H, h, flume)
     if x_b > 2.0:
         return fl.wave_metrics(t, a, b, 2.0, x_b, H, h, tail_end=tail_end)
     m = fl.profile_metrics(t, a, H, h, tail_end=tail_end)
@@ -64,11 +72,9 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, 
     case = jaxmps.make_case("solitary_wave", **kw)
     k, c = case.settings["wave_k"], case.settings["celerity"]
     tau = 1.0 / (k * c)
-    # until the crest has passed 3.0 m and the tail behind it at 2.0 m has been seen, but stop
-    # before the reflection from the end wall comes back to the 2.0 m gauge
-    tc2 = fl.crest_time(2.0, H, h)
-    t_refl = tc2 + 2 * (flume - 2.0) / c - 3 * tau
-    t_end = max(fl.crest_time(max(x_b, 2.0), H, h) + 2 * tau, min(tc2 + 3 * tau + 1.0, t_refl))
+    # until the crest has passed the far gauge and the tail behind it at 2.0 m has been seen,
+    # but stop before the reflection from the end wall comes back to the 2.0 m gauge
+    t_end = max(fl.crest_time(max(x_b, 2.0), H, h) + 2 * tau, _tail_end(H, h, flume))
     if law != "goring":
         t_end = max(t_end, case.settings["stroke_t0"] + 3.0 / c + 4 * tau)
     t_wall = time.perf_counter()

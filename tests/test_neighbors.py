@@ -76,3 +76,22 @@ def test_update_rebuilds_only_past_half_skin():
     assert bool(neighbors.needs_rebuild(nbr, big, active, cfg))
     nbr2, _ = neighbors.update(nbr, big, active, cfg, jnp.int32(0))
     assert _sets(nbr2, 600) == neighbors.brute_force(big, active, cfg.cutoff)
+
+
+@pytest.mark.parametrize("width", [1, 2, 7, 48, 145])
+def test_row_count_and_pack_rows_match_numpy(width):
+    """The blocked running count is exact for any row length (block padding included), and the
+    packing keeps the kept entries in order and counts the rows that overflow."""
+    rng = np.random.default_rng(width)
+    keep = rng.random((37, width)) < 0.4
+    vals = rng.integers(0, 1000, (37, width)).astype(np.int32)
+    np.testing.assert_array_equal(np.asarray(neighbors.row_count(jnp.asarray(keep))),
+                                  np.cumsum(keep, axis=1))
+    out_w = max(1, width // 3)
+    packed, count = neighbors.pack_rows(jnp.asarray(keep), jnp.asarray(vals), out_w, -1)
+    for i in range(37):
+        kept = vals[i][keep[i]]
+        assert int(count[i]) == len(kept)
+        row = np.asarray(packed[i])
+        np.testing.assert_array_equal(row[:min(len(kept), out_w)], kept[:out_w])
+        assert np.all(row[len(kept):] == -1)

@@ -74,12 +74,13 @@ def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restit
     an impulse along the line of centres. Jacobi style (old velocities of j), equal fluid masses,
     walls of infinite mass. Returns (u, x) of fluid particles after the correction."""
     close = pairs.valid & (pairs.r < r_c)
-    e = [d / pairs.r for d in pairs.rc]  # unit vector, one (N, K) component at a time
-    vn = sum((velocity[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx)) * ec
-             for c, ec in enumerate(e))
+    # q = (u_i - u_j) . r_ij = v_n r, and the impulse share * v_n along e = r_ij / r is
+    # (share q / r^2) r_ij: one division per pair instead of one per component (~1 ms at dx 0.01)
+    q = sum((velocity[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx)) * d
+            for c, d in enumerate(pairs.rc))
     share = jnp.where(is_fluid_j, 0.5, 1.0) * (1.0 + restitution)  # reduced mass / m_i
-    impulse = jnp.where(close & (vn > 0), share * vn, 0.0)
-    du = -jnp.stack([jnp.sum(impulse * ec, axis=1) for ec in e], axis=1)
+    coef = jnp.where(close & (q > 0), share * q / (pairs.r * pairs.r), 0.0)
+    du = -ops.pair_sum(coef, pairs)
     du = jnp.where(fluid[:, None], du, 0.0)
     return velocity + du, position + dt * du
 

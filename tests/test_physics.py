@@ -92,3 +92,41 @@ def test_column_height_falls(dam_run):
     t, h = dam_run.probes["column_height"]
     assert h[0] == pytest.approx(0.8, abs=0.021)
     assert h[-1] < 0.5
+
+
+def test_collision_model_exchanges_normal_momentum():
+    """Collision model (method.md 2.7) on hand-built pairs: an approaching fluid pair closer than
+    r_c leaves with -e times its normal approach speed and its total momentum kept, the tangential
+    velocity untouched; a fluid particle against a wall (infinite mass) rebounds with -e times
+    its normal speed; a separating pair is left alone."""
+    import jax.numpy as jnp
+
+    from jaxmps import operators as ops
+    from jaxmps.solver import collide
+    from jaxmps.state import NeighborList
+
+    l0, e = 0.01, 0.2
+    x = jnp.array([[0.0, 0.0], [0.6 * l0, 0.0],  # fluid pair, approaching
+                   [1.0, 0.0], [1.0 + 0.6 * l0, 0.0],  # fluid + wall
+                   [2.0, 0.0], [2.0 + 0.6 * l0, 0.0]], dtype=jnp.float64)  # separating
+    u = jnp.array([[1.0, 0.3], [-0.5, 0.0], [2.0, 0.0], [0.0, 0.0], [-1.0, 0.0], [1.0, 0.0]])
+    n = 6
+    idx = jnp.array([[1, n], [0, n], [3, n], [2, n], [5, n], [4, n]], jnp.int32)
+    nbr = NeighborList(idx=idx, ref_position=x, count=jnp.full(n, 1, jnp.int32))
+    active = jnp.ones(n, bool)
+    fluid = jnp.array([True, True, True, False, True, True])
+    pairs = ops.make_pairs(x, nbr, active)
+    is_fluid_j = ops.gather(fluid, idx, False)
+    dt = 1e-4
+    u2, x2 = collide(pairs, u, x, fluid, is_fluid_j, 0.7 * l0, e, dt)
+    u, u2 = np.asarray(u), np.asarray(u2)
+    # pair 0-1: normal relative speed 1.5 -> -0.3, momentum and tangential speed kept
+    assert np.isclose(u2[1, 0] - u2[0, 0], -e * (u[1, 0] - u[0, 0]), rtol=1e-12)
+    np.testing.assert_allclose(u2[0] + u2[1], u[0] + u[1], rtol=1e-12)
+    assert u2[0, 1] == u[0, 1]
+    # fluid 2 against the wall 3: 2 m/s -> -0.4 m/s; the wall does not move
+    assert np.isclose(u2[2, 0], -e * u[2, 0], rtol=1e-12)
+    np.testing.assert_array_equal(u2[3], u[3])
+    # separating pair: untouched, positions moved by dt du only where du != 0
+    np.testing.assert_array_equal(u2[4:], u[4:])
+    np.testing.assert_allclose(np.asarray(x2), np.asarray(x) + dt * (u2 - u), rtol=0, atol=1e-15)

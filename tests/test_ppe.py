@@ -111,13 +111,13 @@ def test_two_level_preconditioner_solves_with_fewer_iterations(system, hydro_cas
 
 
 def test_coarse_level_is_sized_from_the_layout_and_bounded():
-    """Auto aggregates: 4 l0 with room for 1.5x the initial occupied cells, grown where the
+    """Auto aggregates: 4 l0 with room for 1.1x the initial occupied cells, grown where the
     dense coarse problem would exceed 512 unknowns; an explicit size is kept."""
     import jaxmps
 
     c = jaxmps.make_case("dam_break", dx=0.02)
     assert c.cfg.preconditioner == "additive" and c.cfg.coarse_cell == 4.0
-    assert 32 <= c.cfg.coarse_capacity <= 512 and c.cfg.coarse_capacity % 32 == 0
+    assert 32 <= c.cfg.coarse_capacity <= 512 and c.cfg.coarse_capacity % 16 == 0
     fine = jaxmps.make_case("dam_break", dx=0.005)
     assert fine.cfg.coarse_cell > 4.0 and fine.cfg.coarse_capacity <= 512
     fixed = jaxmps.make_case("dam_break", dx=0.02, coarse_cell=3.0, coarse_capacity=64)

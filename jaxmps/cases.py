@@ -378,8 +378,8 @@ def _coarse_capacity(geo: "Geometry", cell: float) -> int:
     The coarse solve's cost grows as the square of this capacity (two dense triangular solves
     per CG iteration, ~1/3 of the iteration at dx 0.01), and unused slots cost as much as used
     ones. The study's dam break occupies 277 cells at t = 0 and at most 267 inner ones during
-    the run: 416 slots (1.5x) cost 26.1 ms/step (IP1, one core) against 23.2 ms at 288, with the
-    same iterations. Raise it with ``coarse_capacity`` for flows that spread far."""
+    the run: 416 slots (1.5x) cost 27.3 ms/step (IP1, one core) against 24.0 ms at this rule's
+    304, with the same iterations. Raise it with ``coarse_capacity`` for flows that spread far."""
     keep = np.isin(geo.kind, (Kind.FLUID, Kind.WALL, Kind.STRUCTURE))
     c = np.floor((geo.position[keep] - np.asarray(geo.domain_lo)) / cell).astype(np.int64)
     n_occ = len(np.unique(c[:, 0] + (c[:, 1] << 32)))

@@ -102,13 +102,13 @@ def row_count(keep: jax.Array) -> jax.Array:
     Two small matrix products instead of a scan: the row is cut into blocks of b ~ sqrt(C)
     columns, counted within each block by a (b, b) triangle of ones, and offset by the block
     totals through an (m, m) triangle. The products are of 0/1 values in float32 with float32
-    accumulation, so every count (at most C < 2^24) is exact. On a 2-core CPU at (4428, 144)
+    accumulation, so every count (at most C < 2^24) is exact. On one CPU core at (4428, 144)
     this takes 0.9 ms against 1.5 ms for ``lax.associative_scan`` and 2.0 ms for ``cumsum``, and
     XLA does not fuse the producer of ``keep`` into it (it did into the scan's slices: the
     neighbour build fell from 8.6 to 5.0 ms).
     """
     n, c = keep.shape
-    b = max(1, math.isqrt(c - 1) + 1) if c > 1 else 1
+    b = math.isqrt(max(c - 1, 0)) + 1  # ceil(sqrt(c)) for c >= 1
     m = -(-c // b)
     k = jnp.pad(keep.astype(jnp.float32), ((0, 0), (0, m * b - c))).reshape(n, m, b)
     hi = jax.lax.Precision.HIGHEST  # no reduced-precision inputs on accelerators

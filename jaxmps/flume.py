@@ -26,7 +26,7 @@ import numpy as np
 
 from . import boundaries
 from .cases import CaseSpec, Geometry, _layers
-from .probes import PaddleDisplacement, VolumeGauge, WaveGauge, gauge_window
+from .probes import ModalAmplitude, PaddleDisplacement, VolumeGauge, WaveGauge, gauge_window
 from .state import Kind
 from .validation import ConfigError, Key
 from .wavemaker import LAWS, PistonMotion, get_law, peak_speed, solitary_constants
@@ -194,6 +194,71 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
                     motions=(motion,), params=params)
 
 
+def standing_wave_frequency(k: float, h: float, g: float = G) -> float:
+    """Linear gravity-wave angular frequency omega = sqrt(g k tanh(k h)), rad/s (k in 1/m, h in m)."""
+    return math.sqrt(g * k * math.tanh(k * h))
+
+
+STANDING_KEYS: dict[str, Key] = {
+    "tank_width": Key(0.41, lo=0.0, hi=100.0, open_lo=True, units="m",
+                      description="wall to wall (first wall layers); the water spans tank_width - dx"),
+    "h": Key(0.20, lo=0.0, hi=100.0, open_lo=True, units="m", description="still-water depth"),
+    "a": Key(0.01, lo=0.0, hi=100.0, open_lo=True, units="m",
+             description="initial amplitude of the mode-1 surface h + a cos(pi x / L)"),
+    "wall_height": Key(None, lo=0.0, hi=100.0, open_lo=True, units="m",
+                       description="side-wall height (default 2 h)"),
+}
+
+
+def build_standing_wave(s) -> Geometry:
+    """Mode-1 sloshing in a closed tank, released from rest with the surface h + a cos(k x').
+
+    The water fills lattice nodes x = l0 .. W - l0, so it spans L = W - l0 between the walls'
+    half-spacing faces (x' = x - l0 / 2) and k = pi / L; each column holds the nodes up to
+    h + a cos(k x'), a staircase whose mode-1 content the probe ``mode`` reads at t = 0.
+    Released from rest, the linear solution is a(t) = a cos(omega t) with omega^2 = g k tanh(k h)
+    (:func:`standing_wave_frequency`); viscous decay at nu = 1e-6 m^2/s is far below 1 % per
+    period, so a faster decay of ``mode`` is the scheme's numerical damping of gravity waves.
+    """
+    l0, W = s["dx"], s["tank_width"]
+    nw, nd = _layers(s)
+    n_h = boundaries.nodes(s["h"], l0)
+    if n_h < 2:
+        raise ConfigError(f"dx={l0:g} m is too coarse for the depth h={s['h']:g} m (needs >= 2 layers)")
+    nx = boundaries.nodes(W, l0)
+    if nx < 4:
+        raise ConfigError(f"tank_width={W:g} m holds fewer than 4 spacings at dx={l0:g} m")
+    h, L, a = n_h * l0, (nx - 1) * l0, s["a"]
+    if a >= 0.5 * h:
+        raise ConfigError(f"a={a:g} m: the amplitude must stay below half the depth h={h:g} m "
+                          f"(a linear standing wave); use a smaller a")
+    wall_h = s["wall_height"] or 2.0 * h
+    if wall_h < h + a + 2 * l0:
+        raise ConfigError(f"wall_height={wall_h:g} m must exceed h + a by 2 dx")
+    k, x0 = math.pi / L, 0.5 * l0
+    wall, kinds = boundaries.open_tank(nx * l0, wall_h, l0, nw, nd)
+    i, j = np.meshgrid(np.arange(1, nx), np.arange(1, boundaries.nodes(h + a, l0) + 2), indexing="ij")
+    fx, fz = i.ravel() * l0, j.ravel() * l0
+    # each column to the node nearest h + eta(x): the staircase's mode-1 content is ~a
+    keep = fz <= h + a * np.cos(k * (fx - x0)) + 0.5 * l0
+    fluid = np.stack([fx[keep], fz[keep]], 1)
+    pos = np.concatenate([fluid, wall])
+    kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), kinds])
+    # reference: the still lattice (every node up to h), so a flat surface reads ~0
+    still = fz <= h + 1e-9 * l0
+    ref = (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (fx[still] - x0))))
+    a0 = (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (fluid[:, 0] - x0)))) - ref
+    omega = standing_wave_frequency(k, h)
+    probes = (ModalAmplitude("mode", x0, k, l0 * l0, ref, description=(
+        f"mode-1 amplitude (2/L) int eta cos(k (x - {x0:g})) dx from the fluid volume, k = {k:.4f} 1/m; "
+        f"linear theory a(t) = a(0) cos({omega:.4f} t)")),)
+    pad = (nw + nd + 1) * l0
+    lo, hi = (-pad, -pad), (nx * l0 + pad, wall_h + s["domain_margin"])
+    info = {"depth_built": h, "length": L, "wave_k": k, "omega": omega,
+            "period": 2.0 * math.pi / omega, "a_built": a0}
+    return Geometry(pos, kind, probes, lo, hi, 2.0 * a * omega / math.tanh(k * h) + 0.1, info)
+
+
 CASES: dict[str, CaseSpec] = {
     "solitary_wave": CaseSpec(
         "solitary_wave", "piston wave-maker in a flat 6 m flume (h = 0.2 m): solitary waves",
@@ -201,6 +266,11 @@ CASES: dict[str, CaseSpec] = {
         # dt = 1e-3 s at dx = 0.01 (particle speeds stay below c H/(h+H) ~ 0.5 m/s: Courant
         # < 0.06); t_end: the crest of the default H = 0.05 m wave reaches the 4 m gauge at 3.7 s
         dt=1e-3, t_end=5.0, dx_ref=0.01),
+    "standing_wave": CaseSpec(
+        "standing_wave", "mode-1 sloshing in a 0.4 m tank (h = 0.2 m): frequency and numerical damping",
+        STANDING_KEYS, build_standing_wave,
+        # particle speeds ~ a omega / tanh(kh) ~ 0.1 m/s at a = 0.01 m; t_end: 8 periods of 0.75 s
+        dt=1e-3, t_end=6.0, dx_ref=0.01),
 }
 
 
@@ -372,3 +442,35 @@ def crest_time(x: float, H: float, h: float, g: float = G) -> float:
     """Time (s) at which the Goring paddle's analytic crest passes x (m): (x + 3.8/k)/c."""
     k, c, _, _ = solitary_constants(H, h, g)
     return (x + 3.8 / k) / c
+
+
+def standing_wave_metrics(t: np.ndarray, a: np.ndarray, period: float) -> dict[str, float]:
+    """Frequency and damping of a released standing wave from its mode amplitude (``mode`` probe).
+
+    Args:
+      t: (T,) s, increasing, starting at the release (t[0] = 0, a[0] the initial amplitude).
+      a: (T,) m, the mode-1 amplitude.
+      period: the linear theory's period 2 pi / omega, s.
+
+    Returns:
+      dict with ``a0`` (m); ``first_zero`` (first down-crossing time over period / 4: 1 when the
+      restoring force is right); ``period_ratio`` (twice the time between the first two zero
+      crossings over the theory's period; nan if fewer than two); ``trough`` (min of a over
+      [0.25, 0.75] periods, over a0: -1 without damping), ``peak`` (max over [0.75, 1.25] periods,
+      over a0: +1), and ``decay_per_period`` = 1 - peak (the amplitude lost in the first period).
+    """
+    t, a = np.asarray(t, float), np.asarray(a, float)
+    a0 = float(a[0])
+    s = np.sign(a)
+    idx = np.nonzero(s[:-1] * s[1:] < 0)[0]
+    zeros = [float(t[i] - a[i] * (t[i + 1] - t[i]) / (a[i + 1] - a[i])) for i in idx]
+
+    def window(lo, hi, f):
+        m = (t >= lo * period) & (t <= hi * period)
+        return float(f(a[m]) / a0) if m.any() else float("nan")
+
+    peak = window(0.75, 1.25, np.max)
+    return {"a0": a0,
+            "first_zero": zeros[0] / (0.25 * period) if zeros else float("nan"),
+            "period_ratio": 2.0 * (zeros[1] - zeros[0]) / period if len(zeros) > 1 else float("nan"),
+            "trough": window(0.25, 0.75, np.min), "peak": peak, "decay_per_period": 1.0 - peak}

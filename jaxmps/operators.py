@@ -129,6 +129,32 @@ def gradient(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float,
     return (dim / n0) * pair_sum(diff * w / pairs.r**2, pairs)
 
 
+def corrective_matrix(pairs: Pairs, w: jax.Array, n0: float, dim: int = 2) -> jax.Array:
+    """(N, dim, dim) C_i = d/n0 sum_j w_ij r_ij r_ij^T / r^2 (dimensionless).
+
+    The identity on a full lattice neighbourhood; its inverse makes the MPS gradient exact for
+    linear fields on any neighbourhood (:func:`corrected`), e.g. on the truncated one of a
+    free-surface particle, where C_zz ~ 1/2 and the plain gradient reads half the slope."""
+    c = dim / n0 * w / pairs.r**2
+    return jnp.stack([jnp.stack([jnp.sum(c * a * b, axis=1) for b in pairs.rc], axis=-1)
+                      for a in pairs.rc], axis=-2)
+
+
+def corrected(C: jax.Array, g: jax.Array, strength, det_min: float = 0.1) -> jax.Array:
+    """(N, 2) g + strength (C^-1 g - g): the corrective-matrix gradient blended in (2D).
+
+    Where det C < ``det_min`` (too few or collinear neighbours: a splash pair, a jet tip) C^-1
+    is ill-conditioned and g is kept as it is."""
+    a, b, c, d = C[:, 0, 0], C[:, 0, 1], C[:, 1, 0], C[:, 1, 1]
+    det = a * d - b * c
+    ok = det > det_min
+    inv_det = jnp.where(ok, 1.0 / jnp.where(ok, det, 1.0), 0.0)
+    gx = (d * g[:, 0] - b * g[:, 1]) * inv_det
+    gz = (a * g[:, 1] - c * g[:, 0]) * inv_det
+    cg = jnp.where(ok[:, None], jnp.stack([gx, gz], axis=1), g)
+    return g + strength * (cg - g)
+
+
 def laplacian(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float, lam: float,
               dim: int = 2) -> jax.Array:
     """MPS Laplacian 2d/(lambda n0) sum_j (phi_j - phi_i) w_ij of a (N,) or (N, c) field.

@@ -38,6 +38,9 @@ PARAM_SPECS: dict[str, tuple[float, float, float, str, str]] = {
     "p_hat_weight": (1.0, 0.0, 1.0, "-", "weight theta of the neighbourhood minimum in the pressure "
                      "gradient, p_j - [p_i - theta (p_i - p_hat_i)]: 1 = Koshizuka et al. 1998 (every "
                      "pair repels; damps gravity waves), 0 = the plain p_j - p_i"),
+    "grad_correction": (0.0, 0.0, 1.0, "-", "blend kappa of the corrective-matrix pressure gradient "
+                        "C_i^-1 <grad p>_i, C_i = d/n0 sum w r r^T / r^2 (exact for linear p on any "
+                        "neighbourhood, e.g. the truncated one at the free surface; 0 = off, the study)"),
     "p_art": (100.0, 0.0, 1e5, "Pa", "IP1 artificial pressure"),
     "p_art_cutoff": (0.7, 0.0, 1.0, "-", "IP1 artificial pressure off where n < p_art_cutoff n0"),
     "shift": (0.0, 0.0, 1.0, "-", "particle-shifting strength A: inner fluid particles move by "
@@ -77,6 +80,7 @@ class Params:
     collision_ratio: jax.Array
     restitution: jax.Array
     p_hat_weight: jax.Array
+    grad_correction: jax.Array
     a0: jax.Array
     a1: jax.Array
     a2: jax.Array

@@ -90,11 +90,14 @@ class PressureModel(Strategy):
         arrangement: at dx = 0.01 it takes ~25 % off a solitary wave's height over 2 m
         (``benchmarks/solitary_wave.py``). theta = 0 is the plain, linearly exact p_j - p_i.
         theta is traced (differentiable, vmappable); no gradient flows through p_hat's choice
-        of neighbour, only through its value."""
+        of neighbour, only through its value. ``grad_correction`` kappa > 0 then blends in the
+        corrective matrix (:func:`corrected_gradient`), which restores the full hydrostatic
+        support of free-surface particles and removes most of the damping of gravity waves."""
         theta = ctx.prm.p_hat_weight
         p_hat = ops.neighbour_min(ctx.w_grad, ctx.pairs.idx, p)
-        return ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad,
-                            phi_i=p_hat + (1.0 - theta) * (p - p_hat), dim=ctx.cfg.dim)
+        g = ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad,
+                         phi_i=p_hat + (1.0 - theta) * (p - p_hat), dim=ctx.cfg.dim)
+        return corrected_gradient(ctx, g)
 
     def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         """(N, K) Pa: the antisymmetric pair coefficient c_ij = p_i + p_j of the gradient.
@@ -207,6 +210,24 @@ class IP2(PressureModel):
 
     def diag_scale(self, ctx: StepContext):
         return ctx.prm.c
+
+
+def corrected_gradient(ctx: StepContext, g: jax.Array) -> jax.Array:
+    """``g`` with the corrective matrix blended in by ``grad_correction`` (kappa; 0 = off).
+
+    kappa > 0: g + kappa (C_i^-1 g - g), C_i = d/n0 sum_j w r_ij r_ij^T / r^2 over the gradient's
+    neighbours (:func:`jaxmps.operators.corrective_matrix`; the corrective matrix of Khayyer &
+    Gotoh's corrected MPS, as I recall it [G]). At a free-surface particle the truncated
+    neighbourhood gives C_zz ~ 1/2: the plain gradient carries half the hydrostatic slope, the
+    surface row sinks into the one below and the still water fills with velocity noise
+    (``benchmarks/standing_wave.py``). A ``lax.cond`` on kappa: nothing is computed when off."""
+    kappa = ctx.prm.grad_correction
+
+    def on(g):
+        C = ops.corrective_matrix(ctx.pairs, ctx.w_grad, ctx.cfg.n0_grad, ctx.cfg.dim)
+        return ops.corrected(C, g, kappa)
+
+    return jax.lax.cond(kappa > 0, on, lambda g: g, g)
 
 
 def centroid_check(ctx: StepContext, flagged: jax.Array) -> jax.Array:

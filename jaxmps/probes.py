@@ -195,6 +195,32 @@ class VolumeGauge:
         return self.area * jnp.sum(jnp.where(fluid, w, 0.0)) - self.reference
 
 
+@dataclasses.dataclass(frozen=True)
+class ModalAmplitude:
+    """Amplitude of the free-surface mode cos(k (x - x0)), m, from the fluid volume (mass-based).
+
+    a = (2 / L) area sum_i cos(k (x_i - x0)) - reference over active fluid particles, with
+    L = pi / k the mode's half wavelength (the tank length of a mode-1 sloshing tank) and ``area``
+    = l0^2 per particle. For a single-valued surface z = h + eta(x) over 0 <= x - x0 <= L the sum
+    is (2 / L) int (h + eta) cos dx = (2 / L) int eta cos dx: the Fourier coefficient of eta in
+    the mode, read without locating the surface. ``reference`` is the sum over the still-water
+    lattice, so a flat surface reads 0 up to the lattice's sampling of the cosine.
+    """
+
+    name: str
+    x0: float
+    k: float
+    area: float
+    reference: float
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        fluid = state.active & (state.kind == Kind.FLUID)
+        c = jnp.cos(self.k * (state.position[:, 0] - self.x0))
+        return (2.0 * self.k / math.pi) * self.area * jnp.sum(jnp.where(fluid, c, 0.0)) - self.reference
+
+
 # ------------------------------------------------------------------------------------------------
 # elastic structure (jaxmps.elastic): read from state.solid
 

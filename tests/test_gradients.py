@@ -50,6 +50,20 @@ def test_pressure_trace_gradients_match_finite_differences(tank):
         assert ad == pytest.approx(fd, rel=1e-5), name
 
 
+def test_corrected_gradient_strength_gradient(tank):
+    """With the corrective matrix half blended in (grad_correction = 0.5, the same compiled
+    loss: it is a traced leaf), d/d(kappa) and d/d(the model's first coefficient) match central
+    differences."""
+    case, loss, grad = tank
+    prm = case.params.replace(grad_correction=0.5)
+    g = grad(prm)
+    for name in ("grad_correction", COEFFS[case.cfg.model][0]):
+        v = float(getattr(prm, name))
+        fd = _fd(lambda x: float(loss(prm.replace(**{name: x}))), v)
+        assert abs(fd) > 1e-12, f"{name}: the loss does not depend on it"
+        assert float(getattr(g, name)) == pytest.approx(fd, rel=1e-5), name
+
+
 def test_jit_grad_compiles_once(tank):
     case, _, grad = tank
     grad(case.params)

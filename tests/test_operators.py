@@ -93,3 +93,33 @@ def test_neighbour_min_includes_self(lattice):
     # the minimum of x within 2.1 l0 is x - 2 l0 in the interior
     i = 12 * 24 + 12
     assert m[i] == pytest.approx(float(phi[i]) - 2 * cfg.l0)
+
+
+def test_corrective_matrix_makes_the_gradient_exact_at_free_edges(lattice):
+    """C_i = d/n0 sum w r r^T / r^2 is the identity inside; on the lattice's edges and corners
+    (truncated neighbourhoods, like a free surface) the plain gradient of a linear field reads
+    about half the normal slope, and C^-1 g is exact (2.1 l0 gradient radius)."""
+    cfg, pos, pairs, interior = lattice
+    a = jnp.array([3.0, -1.5])
+    phi = pos @ a + 7.0
+    w = ops.weight(pairs, cfg.re_grad * cfg.l0)
+    g = np.asarray(ops.gradient(pairs, w, phi, cfg.n0_grad))
+    C = ops.corrective_matrix(pairs, w, cfg.n0_grad)
+    full = np.asarray(ops.number_density(w)) > cfg.n0_grad - 1e-9
+    np.testing.assert_allclose(np.asarray(C)[full], np.broadcast_to(np.eye(2), (full.sum(), 2, 2)),
+                               atol=1e-12)
+    edge = ~full
+    assert edge.sum() > 80
+    assert np.max(np.abs(g[edge] - np.asarray(a))) > 1.0  # the edge rows are far off
+    gc = np.asarray(ops.corrected(C, jnp.asarray(g), 1.0))
+    np.testing.assert_allclose(gc, np.broadcast_to(a, gc.shape), rtol=1e-10, atol=1e-9)
+    half = np.asarray(ops.corrected(C, jnp.asarray(g), 0.5))
+    np.testing.assert_allclose(half, 0.5 * (g + gc), atol=1e-12)
+
+
+def test_corrected_gradient_keeps_ill_conditioned_neighbourhoods():
+    """A neighbourhood along one line (det C = 0) keeps the plain gradient, finite."""
+    C = jnp.array([[[1.0, 0.0], [0.0, 0.0]], [[0.5, 0.5], [0.5, 0.5]], [[1.0, 0.0], [0.0, 1.0]]])
+    g = jnp.array([[1.0, 2.0], [3.0, -1.0], [0.5, 0.25]])
+    out = np.asarray(ops.corrected(C, g, 1.0))
+    np.testing.assert_array_equal(out, np.asarray(g))

@@ -356,3 +356,59 @@ def test_ip2_sees_the_wall_velocity_in_its_divergence_source():
     assert np.mean(u[near, 0]) == pytest.approx(U, rel=0.15)
     assert np.all(x[fluid, 0] > x[s0, 0])
     assert x[s0, 0] == pytest.approx(0.01, abs=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------
+# standing wave (mode-1 sloshing): the probe, the frequency, the bad input
+
+def test_standing_wave_mode_probe_reads_the_built_surface():
+    """The probe is (2/L) int eta cos(k x') dx of the staircase: 0 on the still lattice, and
+    within half a spacing's rounding of a on the nearest-node staircase of h + a cos(k x')."""
+    flat = jaxmps.make_case("standing_wave", dx=0.01, a=1e-4, dtype=jnp.float64)
+    assert float(flat.probes[0](flat.state, flat.cfg)) == pytest.approx(0.0, abs=1e-12)
+    for dx, a in ((0.01, 0.01), (0.01, 0.02), (0.005, 0.01)):
+        case = jaxmps.make_case("standing_wave", dx=dx, a=a, dtype=jnp.float64)
+        got = float(case.probes[0](case.state, case.cfg))
+        assert got == pytest.approx(case.settings["a_built"], rel=1e-9)
+        assert abs(got - a) < 0.1 * dx
+        assert case.settings["length"] == pytest.approx(case.settings["tank_width"] - dx)
+
+
+def test_standing_wave_falls_at_the_linear_frequency():
+    """IP1 at dx = 0.02 (10 layers): the surface released from h + a cos(k x) first crosses
+    flat at T/4 of linear theory within 15 % (measured 1.095, i.e. 9.5 % late), and the trough
+    half a period later stays below the initial amplitude (no energy gain; the measured -0.39
+    is the scheme's damping, benchmarks/standing_wave.py). Every particle stays in the tank."""
+    case = jaxmps.make_case("standing_wave", dx=0.02, a=0.02, model="ip1", dtype=jnp.float64)
+    T = case.settings["period"]
+    run = jaxmps.simulate(case, t_end=0.7 * T, every=10**6)
+    t, m = run.probes["mode"]
+    res = flume.standing_wave_metrics(np.concatenate([[0.0], t]),
+                                      np.concatenate([[case.settings["a_built"]], m]), T)
+    assert abs(res["first_zero"] - 1.0) < 0.15
+    assert -1.05 < res["trough"] < -0.1
+    assert bool(np.all(run.state.active))
+
+
+@pytest.mark.parametrize("overrides, match", [
+    ({"a": 0.1}, "below half the depth"),
+    ({"tank_width": 0.02}, "fewer than 4 spacings"),
+    ({"h": 0.01}, "too coarse"),
+])
+def test_standing_wave_bad_input_is_a_clear_config_error(overrides, match):
+    with pytest.raises(ConfigError, match=match):
+        jaxmps.make_case("standing_wave", dx=0.01, **overrides)
+
+
+def test_standing_wave_metrics_on_an_exact_cosine():
+    """The metrics read a damped cosine a exp(-d t) cos(w t) back: zero crossing, period, extremes."""
+    T = 0.75
+    t = np.linspace(0.0, 1.5 * T, 3001)
+    w = 2 * np.pi / T * 1.1
+    d = 0.3
+    a = 0.01 * np.exp(-d * t) * np.cos(w * t)
+    r = flume.standing_wave_metrics(t, a, T)
+    assert r["first_zero"] == pytest.approx(1 / 1.1, rel=1e-4)
+    assert r["period_ratio"] == pytest.approx(1 / 1.1, rel=1e-4)
+    assert r["trough"] == pytest.approx(-np.exp(-d * np.pi / w), rel=2e-3)
+    assert r["peak"] == pytest.approx(np.exp(-d * 2 * np.pi / w), rel=2e-3)

@@ -1,0 +1,112 @@
+"""Numerical damping of gravity waves: mode-1 sloshing (``standing_wave``) against linear theory.
+
+    python benchmarks/standing_wave.py                                  # BP, IP1, IP2 at dx 0.01
+    python benchmarks/standing_wave.py --variants ip1 ip1:p_hat_weight=0 ip1:clamp_negative=false
+
+A 0.4 m tank with h = 0.2 m is released from rest with the surface h + a cos(pi x / L)
+(a = 0.01 m). Linear theory: a(t) = a cos(omega t), omega^2 = g k tanh(k h), T = 0.747 s; viscous
+decay at nu = 1e-6 m^2/s is below 1 % per period. The ``mode`` probe reads the mode-1 amplitude
+from the fluid volume. The table gives the first zero crossing over T/4, the period from the
+first two zero crossings over T, and the extremes after half a period (trough, -1 undamped) and
+one period (peak, +1) over the initial amplitude. It is a quick measure (1,300 particles at dx
+0.01, ~1 min per variant on one core) of the damping that also takes the solitary wave down
+(``solitary_wave.py``, issue 4). Each variant is ``model[:key=value,key=value]`` (case keys).
+Writes ``benchmarks/results/standing_wave_<tag>.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import jaxmps  # noqa: E402
+from jaxmps import flume  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _util import commit, write_json  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def parse_variant(spec: str) -> tuple[str, dict]:
+    model, _, keys = spec.partition(":")
+    return model, dict(k.split("=", 1) for k in keys.split(",") if k)  # strings: make_case parses
+
+
+def run_variant(spec: str, dx: float, dt: float, periods: float, a: float) -> dict:
+    model, kw = parse_variant(spec)
+    case = jaxmps.make_case("standing_wave", model=model, dx=dx, dt=dt, a=a, **kw)
+    T = case.settings["period"]
+    t0 = time.perf_counter()
+    failed = None
+    try:
+        run = jaxmps.simulate(case, t_end=periods * T, every=10**6, progress=False)
+    except jaxmps.SimulationError as e:  # report up to the failing step, say so
+        run, failed = e.run, str(e).splitlines()[0]
+    wall = time.perf_counter() - t0
+    t, m = run.probes["mode"]
+    t = np.concatenate([[0.0], t])
+    m = np.concatenate([[case.settings["a_built"]], m])
+    res = flume.standing_wave_metrics(t, m, T)
+    return {"variant": spec, "model": model, "keys": kw, "period_theory": T,
+            "n_particles": case.n_particles, "wall_s": wall, "failed": failed, **res,
+            "t": t[:: max(1, len(t) // 400)].tolist(), "a": m[:: max(1, len(t) // 400)].tolist()}
+
+
+def markdown(rows) -> str:
+    out = ["| variant | first zero / (T/4) | period / T | trough (-1) | peak (+1) | note |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['variant']} | {r['first_zero']:.3f} | {r['period_ratio']:.3f} | "
+                   f"{r['trough']:.3f} | {r['peak']:.3f} | {r['failed'] or ''} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=["bp", "ip1", "ip2"])
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--a", type=float, default=0.01, help="initial amplitude, m")
+    ap.add_argument("--periods", type=float, default=1.3)
+    ap.add_argument("--tag", default="latest")
+    ap.add_argument("--plot", action="store_true", help="write standing_wave_<tag>.png")
+    a = ap.parse_args(argv)
+    rows = []
+    for spec in a.variants:
+        r = run_variant(spec, a.dx, a.dt, a.periods, a.a)
+        print(f"{spec}: trough {r['trough']:.3f}, peak {r['peak']:.3f}, period {r['period_ratio']:.3f} "
+              f"({r['wall_s']:.0f} s){' FAILED: ' + r['failed'] if r['failed'] else ''}", flush=True)
+        rows.append(r)
+    print(markdown(rows))
+    out = os.path.join(HERE, "results", f"standing_wave_{a.tag}.json")
+    write_json(out, {"dx": a.dx, "dt": a.dt, "a": a.a, "periods": a.periods, "commit": commit(),
+                     "jax": jax.__version__, "device": str(jax.devices()[0]),
+                     "platform": platform.platform(), "dtype": "float64", "rows": rows})
+    if a.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        T = rows[0]["period_theory"]
+        tt = np.linspace(0, a.periods * T, 400)
+        ax.plot(tt / T, np.cos(2 * np.pi * tt / T), "k--", lw=1, label="linear theory")
+        for r in rows:
+            ax.plot(np.asarray(r["t"]) / T, np.asarray(r["a"]) / r["a0"], lw=1, label=r["variant"])
+        ax.set_xlabel("t / T"); ax.set_ylabel("mode amplitude / a(0)"); ax.legend(fontsize=7)
+        path = os.path.join(HERE, "results", f"standing_wave_{a.tag}.png")
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+        print("figure", path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -203,8 +203,8 @@ STANDING_KEYS: dict[str, Key] = {
     "tank_width": Key(0.41, lo=0.0, hi=100.0, open_lo=True, units="m",
                       description="wall to wall (first wall layers); the water spans tank_width - dx"),
     "h": Key(0.20, lo=0.0, hi=100.0, open_lo=True, units="m", description="still-water depth"),
-    "a": Key(0.01, lo=0.0, hi=100.0, open_lo=True, units="m",
-             description="initial amplitude of the mode-1 surface h + a cos(pi x / L)"),
+    "a": Key(0.01, lo=0.0, hi=100.0, units="m",
+             description="initial amplitude of the mode-1 surface h + a cos(pi x / L) (0: still water)"),
     "wall_height": Key(None, lo=0.0, hi=100.0, open_lo=True, units="m",
                        description="side-wall height (default 2 h)"),
 }
@@ -248,6 +248,10 @@ def build_standing_wave(s) -> Geometry:
     still = fz <= h + 1e-9 * l0
     ref = (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (fx[still] - x0))))
     a0 = (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (fluid[:, 0] - x0)))) - ref
+    if a > 0 and abs(a0 - a) > 0.5 * a:
+        raise ConfigError(f"a={a:g} m is not resolved at dx={l0:g} m: the lattice staircase of the "
+                          f"surface holds a mode amplitude of {a0:.3g} m; use a >= dx, or a = 0 for "
+                          f"still water")
     omega = standing_wave_frequency(k, h)
     probes = (ModalAmplitude("mode", x0, k, l0 * l0, ref, description=(
         f"mode-1 amplitude (2/L) int eta cos(k (x - {x0:g})) dx from the fluid volume, k = {k:.4f} 1/m; "

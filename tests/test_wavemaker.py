@@ -362,9 +362,9 @@ def test_ip2_sees_the_wall_velocity_in_its_divergence_source():
 # standing wave (mode-1 sloshing): the probe, the frequency, the bad input
 
 def test_standing_wave_mode_probe_reads_the_built_surface():
-    """The probe is (2/L) int eta cos(k x') dx of the staircase: 0 on the still lattice, and
+    """The probe is (2/L) int eta cos(k x') dx of the staircase: 0 on the still lattice (a = 0), and
     within half a spacing's rounding of a on the nearest-node staircase of h + a cos(k x')."""
-    flat = jaxmps.make_case("standing_wave", dx=0.01, a=1e-4, dtype=jnp.float64)
+    flat = jaxmps.make_case("standing_wave", dx=0.01, a=0.0, dtype=jnp.float64)
     assert float(flat.probes[0](flat.state, flat.cfg)) == pytest.approx(0.0, abs=1e-12)
     for dx, a in ((0.01, 0.01), (0.01, 0.02), (0.005, 0.01)):
         case = jaxmps.make_case("standing_wave", dx=dx, a=a, dtype=jnp.float64)
@@ -394,6 +394,7 @@ def test_standing_wave_falls_at_the_linear_frequency():
     ({"a": 0.1}, "below half the depth"),
     ({"tank_width": 0.02}, "fewer than 4 spacings"),
     ({"h": 0.01}, "too coarse"),
+    ({"a": 0.003}, "not resolved"),
 ])
 def test_standing_wave_bad_input_is_a_clear_config_error(overrides, match):
     with pytest.raises(ConfigError, match=match):

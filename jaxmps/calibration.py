@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import shifting
+from . import pressure_models, shifting
 from .params import PARAM_SPECS, Params
 from .validation import ConfigError
 
@@ -437,6 +437,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         raise ConfigError(f"iterations={iterations}: need at least 1")
     bnd = make_bounds(fit, bounds)
     shifting.check_compiled(case.cfg, case.params, fit)
+    pressure_models.check_compiled(case.cfg, case.params, fit)
     names = [p.name for p in case.probes]
     for ls in losses:
         if ls.probe not in names:

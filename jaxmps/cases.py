@@ -344,6 +344,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         cell_capacity=s["cell_capacity"] or m_auto,
         clamp_negative=model.clamp_negative if s["clamp_negative"] is None else s["clamp_negative"],
         collision=s["collision"], shifting=bool((s["shift"] or 0.0) > 0.0),
+        grad_correction=bool((s["grad_correction"] or 0.0) > 0.0),
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
         preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),

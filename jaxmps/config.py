@@ -52,6 +52,8 @@ class StaticConfig:
       collision: apply the collision model (§2.7).
       shifting: apply particle shifting after the corrector (:mod:`jaxmps.shifting`, strength
         ``Params.shift``); the case builder sets it when ``shift > 0``.
+      grad_correction: compile the corrective-matrix pressure gradient in (blend
+        ``Params.grad_correction``); the case builder sets it when ``grad_correction > 0``.
       cg_tol: relative residual |b - Ax| / |b| at which CG stops.
       cg_maxiter: iteration limit; stopping above ``cg_tol`` sets a status bit.
       courant_max: Courant number max|u| dt / l0 above which the run stops.
@@ -89,6 +91,7 @@ class StaticConfig:
     clamp_negative: bool = True
     collision: bool = True
     shifting: bool = False
+    grad_correction: bool = False
     cg_tol: float = 1e-8
     cg_maxiter: int = 1000
     courant_max: float = 1.0

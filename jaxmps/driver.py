@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import __version__, shifting
+from . import __version__, pressure_models, shifting
 from .cases import Case, regrow
 from .io import Run, RunWriter
 from .solver import make_chunk, scan_steps
@@ -101,6 +101,7 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
     """
     params = case.params if params is None else params
     shifting.check_compiled(case.cfg, params)
+    pressure_models.check_compiled(case.cfg, params)
     t_end = case.t_end if t_end is None else t_end
     dt = float(params.dt)
     n_steps = max(1, int(round(t_end / dt)))

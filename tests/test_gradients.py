@@ -50,16 +50,21 @@ def test_pressure_trace_gradients_match_finite_differences(tank):
         assert ad == pytest.approx(fd, rel=1e-5), name
 
 
-def test_corrected_gradient_strength_gradient(tank):
-    """With the corrective matrix half blended in (grad_correction = 0.5, the same compiled
-    loss: it is a traced leaf), d/d(kappa) and d/d(the model's first coefficient) match central
-    differences."""
-    case, loss, grad = tank
-    prm = case.params.replace(grad_correction=0.5)
-    g = grad(prm)
-    for name in ("grad_correction", COEFFS[case.cfg.model][0]):
-        v = float(getattr(prm, name))
-        fd = _fd(lambda x: float(loss(prm.replace(**{name: x}))), v)
+def test_corrected_gradient_strength_gradient():
+    """IP2 tank built with the corrected gradient half blended in (grad_correction = 0.5):
+    d/d(kappa) and d/d(gamma) match central differences (one compiled value_and_grad)."""
+    case = jaxmps.make_case("hydrostatic", model="ip2", cg_tol=1e-12, grad_correction=0.5,
+                            **SMALL_TANK)
+
+    def loss(prm):
+        tr = jaxmps.rollout(case, prm, 40, chunk=10)
+        return jnp.mean(tr["bottom_pressure"] ** 2) / 1e6
+
+    vg = jax.jit(jax.value_and_grad(loss))
+    _, g = vg(case.params)
+    for name in ("grad_correction", "gamma"):
+        v = float(getattr(case.params, name))
+        fd = _fd(lambda x: float(vg(case.params.replace(**{name: x}))[0]), v)
         assert abs(fd) > 1e-12, f"{name}: the loss does not depend on it"
         assert float(getattr(g, name)) == pytest.approx(fd, rel=1e-5), name
 

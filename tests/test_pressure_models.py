@@ -216,3 +216,24 @@ def test_cone_scan_needs_the_centroid_check_and_fits_the_pnd_radius():
         jaxmps.make_case("hydrostatic", dx=0.02, surface_spread=0.2, surface_scan=2.5)
     case = jaxmps.make_case("hydrostatic", dx=0.02, surface_spread=0.2, surface_scan=2.1)
     assert float(case.params.surface_scan) == 2.1
+
+
+def test_grad_correction_on_a_case_built_without_it_is_a_config_error():
+    """The corrected gradient is compiled in at build time: asking a case built without it for
+    grad_correction > 0 (simulate, ensemble, calibrate) names the fix instead of ignoring it."""
+    from jaxmps import calibration as cal
+    from jaxmps.ensemble import ensemble, grid
+    from jaxmps.validation import ConfigError
+
+    case = jaxmps.make_case("hydrostatic", dx=0.04, model="ip2", tank_width=0.3, depth=0.3,
+                            tank_height=0.4)
+    assert not case.cfg.grad_correction
+    with pytest.raises(ConfigError, match="grad_correction=1"):
+        jaxmps.simulate(case, t_end=0.01, params=case.params.replace(grad_correction=1.0))
+    batch, _ = grid(case.params, grad_correction=[0.0, 1.0])
+    with pytest.raises(ConfigError, match="corrected gradient"):
+        ensemble(case, batch, 2)
+    ref = cal.Trace(np.array([0.001]), np.array([0.0]), "x")
+    with pytest.raises(ConfigError, match="corrected gradient"):
+        cal.calibrate(case, cal.TraceLoss("bottom_pressure", ref), ("grad_correction",), 2)
+    assert jaxmps.make_case("hydrostatic", dx=0.04, grad_correction=1.0).cfg.grad_correction

@@ -190,9 +190,15 @@ class VolumeGauge:
     units: str = "m"
 
     def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
-        fluid = state.active & (state.kind == Kind.FLUID)
         w = gauge_window(state.position[:, 0], self.x, self.sigma)
-        return self.area * jnp.sum(jnp.where(fluid, w, 0.0)) - self.reference
+        return fluid_volume(state, w, self.area) - self.reference
+
+
+def fluid_volume(state: ParticleState, weight: jax.Array, area: float) -> jax.Array:
+    """area * sum_i weight_i over the active fluid particles (m^2 per unit width times the
+    weight's units): the water volume under a window, the shared core of the volume probes."""
+    fluid = state.active & (state.kind == Kind.FLUID)
+    return area * jnp.sum(jnp.where(fluid, weight, 0.0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,17 +214,16 @@ class ModalAmplitude:
     """
 
     name: str
-    x0: float
-    k: float
+    x0: float  # m, the wall face, where cos = 1
+    k: float  # 1/m
     area: float
     reference: float
     description: str = ""
     units: str = "m"
 
     def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
-        fluid = state.active & (state.kind == Kind.FLUID)
-        c = jnp.cos(self.k * (state.position[:, 0] - self.x0))
-        return (2.0 * self.k / math.pi) * self.area * jnp.sum(jnp.where(fluid, c, 0.0)) - self.reference
+        mode = (2.0 * self.k / math.pi) * jnp.cos(self.k * (state.position[:, 0] - self.x0))
+        return fluid_volume(state, mode, self.area) - self.reference
 
 
 # ------------------------------------------------------------------------------------------------

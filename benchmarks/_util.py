@@ -15,6 +15,13 @@ def commit() -> str:
         return "unknown"
 
 
+def parse_variant(spec: str) -> tuple[str, dict[str, str]]:
+    """``model[:key=value,key=value]`` -> (model, {key: value}); values stay strings, which
+    ``jaxmps.make_case`` parses and validates."""
+    model, _, keys = spec.partition(":")
+    return model, dict(k.split("=", 1) for k in keys.split(",") if k)
+
+
 def write_json(path: str, results: dict) -> None:
     """Write a benchmark's machine-readable results (creating the folder) and say where."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)

@@ -15,6 +15,8 @@ import json
 import os
 import time
 
+from _util import parse_variant  # benchmarks/_util.py (the script's own folder is on sys.path)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 SETUPS = {"dam_break": {"dx": 0.01}, "reef_fsi": {"dx": 0.02}}
 
@@ -44,9 +46,9 @@ def main(argv=None):
     for name in args.cases:
         dt = None
         for model in args.models:
-            base, _, keys = model.partition(":")
+            base, keys = parse_variant(model)
             kw = dict(SETUPS[name], model=base)
-            kw.update(k.split("=", 1) for k in keys.split(",") if k)  # strings: make_case parses
+            kw.update(keys)
             if dt is not None:
                 kw["dt"] = dt  # every model at the first model's time step
             case = jaxmps.make_case(name, **kw)

@@ -30,15 +30,9 @@ import numpy as np  # noqa: E402
 import jaxmps  # noqa: E402
 from jaxmps import flume  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _util import commit, write_json  # noqa: E402
+from _util import commit, parse_variant, write_json  # noqa: E402  (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-
-
-def parse_variant(spec: str) -> tuple[str, dict]:
-    model, _, keys = spec.partition(":")
-    return model, dict(k.split("=", 1) for k in keys.split(",") if k)  # strings: make_case parses
 
 
 def run_variant(spec: str, dx: float, dt: float, periods: float, a: float) -> dict:

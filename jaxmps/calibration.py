@@ -34,9 +34,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import pressure_models, shifting
 from .params import PARAM_SPECS, Params
-from .validation import ConfigError
+from .validation import ConfigError, check_compiled
 
 #: Coefficients a calibration may fit, with default search intervals (narrower than the
 #: validity ranges of ``PARAM_SPECS`` where the physics demands: c stays a small perturbation).
@@ -436,8 +435,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
     if iterations < 1:
         raise ConfigError(f"iterations={iterations}: need at least 1")
     bnd = make_bounds(fit, bounds)
-    shifting.check_compiled(case.cfg, case.params, fit)
-    pressure_models.check_compiled(case.cfg, case.params, fit)
+    check_compiled(case.cfg, case.params, fit)
     names = [p.name for p in case.probes]
     for ls in losses:
         if ls.probe not in names:

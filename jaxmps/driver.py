@@ -18,11 +18,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import __version__, pressure_models, shifting
+from . import __version__
 from .cases import Case, regrow
 from .io import Run, RunWriter
 from .solver import make_chunk, scan_steps
 from .state import GROWABLE, describe_status
+from .validation import check_compiled
 
 
 #: per-step diagnostics recorded beside the probes, with their run-file dtypes
@@ -100,8 +101,7 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
       SimulationError: a numerical failure (the output up to the last good chunk is written).
     """
     params = case.params if params is None else params
-    shifting.check_compiled(case.cfg, params)
-    pressure_models.check_compiled(case.cfg, params)
+    check_compiled(case.cfg, params)
     t_end = case.t_end if t_end is None else t_end
     dt = float(params.dt)
     n_steps = max(1, int(round(t_end / dt)))

@@ -25,8 +25,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import pressure_models, shifting
 from .params import PARAM_NAMES, Params
+from .validation import check_compiled
 
 
 def grid(params: Params, **axes: Sequence[float]) -> tuple[Params, dict[str, np.ndarray]]:
@@ -104,8 +104,7 @@ def ensemble(case, batch: Params, n_steps: int, *, chunk: int = 50, checkpoint: 
     from .state import GROWABLE
 
     cfg, state = case.cfg, case.state
-    shifting.check_compiled(cfg, batch)
-    pressure_models.check_compiled(cfg, batch)
+    check_compiled(cfg, batch)
     for attempt in range(max_growth + 1):
         out = _run_batch(cfg, case.model, case.probes, state, batch, n_steps, chunk, checkpoint,
                          devices)

@@ -244,10 +244,13 @@ def build_standing_wave(s) -> Geometry:
     fluid = np.stack([fx[keep], fz[keep]], 1)
     pos = np.concatenate([fluid, wall])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), kinds])
+
+    def mode_sum(x):  # the probe's sum, (2/L) l0^2 sum cos(k (x - x0)), on the host
+        return (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (x - x0))))
+
     # reference: the still lattice (every node up to h), so a flat surface reads ~0
-    still = fz <= h + 1e-9 * l0
-    ref = (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (fx[still] - x0))))
-    a0 = (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (fluid[:, 0] - x0)))) - ref
+    ref = mode_sum(fx[fz <= h + 1e-9 * l0])
+    a0 = mode_sum(fluid[:, 0]) - ref
     if a > 0 and abs(a0 - a) > 0.5 * a:
         raise ConfigError(f"a={a:g} m is not resolved at dx={l0:g} m: the lattice staircase of the "
                           f"surface holds a mode amplitude of {a0:.3g} m; use a >= dx, or a = 0 for "

@@ -19,7 +19,6 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from . import operators as ops
 from .config import StaticConfig
@@ -223,27 +222,12 @@ def corrected_gradient(ctx: StepContext, g: jax.Array) -> jax.Array:
     surface row sinks into the one below and the still water fills with velocity noise
     (``benchmarks/standing_wave.py``). Compiled in only for a case built with kappa > 0
     (``StaticConfig.grad_correction``; a ``lax.cond`` would compile both branches into every
-    step, +25 % compile time): :func:`check_compiled` refuses kappa > 0 on other cases."""
+    step, +25 % compile time): :func:`jaxmps.validation.check_compiled` refuses kappa > 0
+    on other cases."""
     if not ctx.cfg.grad_correction:
         return g
     C = ops.corrective_matrix(ctx.pairs, ctx.w_grad, ctx.cfg.n0_grad, ctx.cfg.dim)
     return ops.corrected(C, g, ctx.prm.grad_correction)
-
-
-def check_compiled(cfg, params=None, names=()) -> None:
-    """Host check: a case built without the corrected gradient ignores ``grad_correction``, so
-    a value > 0 in ``params`` (or fitting it) is a ConfigError naming the fix."""
-    if cfg.grad_correction:
-        return
-    asked = "grad_correction" in names or (
-        params is not None and np.any(np.asarray(params.grad_correction) > 0))
-    if asked:
-        from .validation import ConfigError
-
-        raise ConfigError("grad_correction > 0 (or fitting it) on a case built without the "
-                          "corrected gradient: it is compiled in at build time; build the case "
-                          "with grad_correction > 0, e.g. make_case(..., grad_correction=1) or "
-                          "--set grad_correction=1")
 
 
 def centroid_check(ctx: StepContext, flagged: jax.Array) -> jax.Array:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from . import operators as ops
 
@@ -66,19 +65,4 @@ def shift(pairs: ops.Pairs, w: jax.Array, velocity: jax.Array, movable: jax.Arra
     return dr, du
 
 
-def check_compiled(cfg, params=None, names=()) -> None:
-    """Host check: a case built without shifting has no shifting phase, so ``shift > 0`` in
-    ``params`` (or ``shift`` among fitted ``names``) would be silently ignored. Raises
-    ConfigError naming the fix."""
-    if cfg.shifting:
-        return
-    asked = "shift" in names or (params is not None and np.any(np.asarray(params.shift) > 0))
-    if asked:
-        from .validation import ConfigError
-
-        raise ConfigError("shift > 0 (or fitting shift) on a case built without particle shifting: "
-                          "the phase is compiled in at build time; build the case with shift > 0, "
-                          "e.g. make_case(..., shift=0.2) or --set shift=0.2")
-
-
-__all__ = ["SHIFT_CAP", "check_compiled", "concentration_gradient", "shift"]
+__all__ = ["SHIFT_CAP", "concentration_gradient", "shift"]

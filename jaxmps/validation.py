@@ -110,3 +110,25 @@ def check(overrides: dict[str, Any], keys: dict[str, Key], what: str) -> dict[st
     for k, v in overrides.items():
         out[k] = keys[k].parse(k, v)
     return out
+
+
+#: phases compiled into the step only when the case is built with their traced leaf > 0:
+#: (StaticConfig flag, Params leaf, what the phase is, an example value for the message)
+COMPILED_PHASES = (("shifting", "shift", "particle shifting", "shift=0.2"),
+                   ("grad_correction", "grad_correction", "the corrected gradient",
+                    "grad_correction=1"))
+
+
+def check_compiled(cfg, params=None, names=()) -> None:
+    """Host check: a case built without one of :data:`COMPILED_PHASES` has no such phase, so its
+    leaf > 0 in ``params`` (or the leaf among fitted ``names``) would be silently ignored.
+    Raises ConfigError naming the fix."""
+    import numpy as np
+
+    for flag, leaf, what, example in COMPILED_PHASES:
+        if getattr(cfg, flag):
+            continue
+        if leaf in names or (params is not None and np.any(np.asarray(getattr(params, leaf)) > 0)):
+            raise ConfigError(f"{leaf} > 0 (or fitting {leaf}) on a case built without {what}: "
+                              f"the phase is compiled in at build time; build the case with "
+                              f"{leaf} > 0, e.g. make_case(..., {example}) or --set {example}")

@@ -27,16 +27,33 @@ import jaxmps  # noqa: E402
 SHARED_RUNS = {"test_physics", "test_ppe", "test_pressure_models", "test_shifting"}
 
 
+#: notebooks that repeat a test module's compiled configuration run in that module's group,
+#: after it, so that the kernel loads the executables from the persistent cache
+NOTEBOOK_WITH = {"05_calibration.ipynb": "test_calibration"}
+#: groups by their measured cost (2-core CI, two workers), longest first: handed out in this
+#: order, the workers finish together instead of one idling while the other runs a notebook
+LONGEST_FIRST = ("test_calibration", "test_gradients", "shared_runs", "test_driver",
+                 "02_pressure_oscillation.ipynb", "test_elastic", "test_wavemaker",
+                 "06_parameter_study.ipynb", "04_reef_fsi.ipynb", "03_solitary_wave.ipynb",
+                 "test_reliability", "test_io_cli", "01_dam_break.ipynb")
+
+
+def _group(item) -> str:
+    module = item.module.__name__.rsplit(".", 1)[-1]
+    if module == "test_notebooks" and hasattr(item, "callspec"):
+        name = os.path.basename(item.callspec.params["path"])
+        return NOTEBOOK_WITH.get(name, name)  # one notebook per group otherwise
+    return "shared_runs" if module in SHARED_RUNS else module
+
+
 def pytest_collection_modifyitems(items):
+    groups = {id(item): _group(item) for item in items}
+    rank = {g: k for k, g in enumerate(LONGEST_FIRST)}
+    # stable: a module's tests stay together and in order; a notebook joins its module's end
+    items.sort(key=lambda it: (rank.get(groups[id(it)], len(rank)), groups[id(it)],
+                               it.module.__name__.endswith("test_notebooks")))
     for item in items:
-        module = item.module.__name__.rsplit(".", 1)[-1]
-        if module == "test_notebooks" and "[" in item.nodeid:
-            group = item.nodeid  # one notebook per group: six kernels spread over the workers
-        elif module in SHARED_RUNS:
-            group = "shared_runs"
-        else:
-            group = module
-        item.add_marker(pytest.mark.xdist_group(group))
+        item.add_marker(pytest.mark.xdist_group(groups[id(item)]))
 
 
 @pytest.fixture(scope="session")

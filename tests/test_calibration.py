@@ -108,11 +108,18 @@ def test_calibrate_command(twin, tmp_path, capsys):
     assert (out / "trace.png").stat().st_size > 0 and (out / "loss.png").stat().st_size > 0
 
 
-def test_ensemble_equals_separate_rollouts(twin):
+@pytest.fixture(scope="module")
+def grid_run(twin):
+    """A 2 x 3 grid over (a0, a1) of the twin's tank, 10 steps, on one device."""
     case, _ = twin
     batch, coords = grid(case.params, a0=[0.05, 0.1], a1=[0.5, 1.0, 1.5])
+    return batch, coords, ensemble(case, batch, 10)
+
+
+def test_ensemble_equals_separate_rollouts(twin, grid_run):
+    case, _ = twin
+    batch, coords, out = grid_run
     assert coords["a0"].tolist() == [0.05] * 3 + [0.1] * 3
-    out = ensemble(case, batch, 10)
     assert out["bottom_pressure"].shape == (6, 10)
     for k in (0, 4):
         p = case.params.replace(a0=coords["a0"][k], a1=coords["a1"][k])
@@ -126,44 +133,54 @@ def test_ensemble_grows_capacities_on_overflow(twin):
     table stops with the bit, and ensemble() grows the table and runs the batch again."""
     import dataclasses
 
-    from jaxmps.cases import _build_jit
+    from jaxmps.cases import _build_jit, grown
+    from jaxmps.state import Status
 
     case, _ = twin
-    rebuild_every_step = case.cfg.replace(skin=0.0)
-    cfg8 = rebuild_every_step.replace(max_neighbors=8)
-    nbr8, _ = _build_jit(case.state.position, case.state.active, cfg8)  # too narrow a table
+    cfg8 = case.cfg.replace(skin=0.0, max_neighbors=8)  # rebuilt every step, too narrow a table
+    nbr8, _ = _build_jit(case.state.position, case.state.active, cfg8)
     small = dataclasses.replace(case, cfg=cfg8, state=case.state.replace(nbr=nbr8))
-    full = dataclasses.replace(case, cfg=rebuild_every_step)
     batch, _ = grid(case.params, a0=[0.05, 0.1])
     out = ensemble(small, batch, 6, chunk=6)
+    need = int(np.max(np.asarray(out["max_neighbors"])))
+    # the reference starts with the table the growth ends at (8 -> 16 -> 24 -> 40 for the
+    # tank's 28), so the regrown ensemble and the reference share one compilation
+    cfg_ref = cfg8
+    while cfg_ref.max_neighbors < need:
+        cfg_ref = grown(cfg_ref, Status.NEIGHBOR_OVERFLOW)
+    nbr, _ = _build_jit(case.state.position, case.state.active, cfg_ref)
+    full = dataclasses.replace(case, cfg=cfg_ref, state=case.state.replace(nbr=nbr))
     ref = ensemble(full, batch, 6, chunk=6)
-    assert np.all(np.asarray(out["status"]) == 0)
+    assert np.all(np.asarray(out["status"]) == 0) and np.all(np.asarray(ref["status"]) == 0)
     np.testing.assert_allclose(np.asarray(out["bottom_pressure"]),
                                np.asarray(ref["bottom_pressure"]), rtol=1e-9, atol=1e-9)
     assert int(np.max(np.asarray(out["max_neighbors"]))) > 8
 
 
 SHARDED = """
-import jax, numpy as np
+import sys, jax, numpy as np
 jax.config.update("jax_enable_x64", True)
 import jaxmps
 from jaxmps.ensemble import ensemble, grid
 assert len(jax.devices()) == 4, jax.devices()
 case = jaxmps.make_case("hydrostatic", model="ip1", dx=0.04, tank_width=0.3, depth=0.3,
                         tank_height=0.4)
-batch, _ = grid(case.params, a0=[0.05, 0.1, 0.2])      # 3 members on 4 devices: padded
+batch, _ = grid(case.params, a0=[0.05, 0.1], a1=[0.5, 1.0, 1.5])  # 6 members on 4 devices: padded
 many = ensemble(case, batch, 10)
-one = ensemble(case, batch, 10, devices=jax.devices()[:1])
 assert len(many["bottom_pressure"].sharding.device_set) == 4
-np.testing.assert_allclose(np.asarray(many["bottom_pressure"]),
-                           np.asarray(one["bottom_pressure"]), rtol=1e-12, atol=1e-9)
+np.save(sys.argv[1], np.asarray(many["bottom_pressure"]))
 print("ok", many["bottom_pressure"].shape)
 """
 
 
-def test_ensemble_sharded_over_four_host_devices_equals_one_device():
+def test_ensemble_sharded_over_four_host_devices_equals_one_device(grid_run, tmp_path):
+    """The same grid sharded over four (forced) host devices in a subprocess equals the
+    one-device ensemble of this process."""
+    out_path = tmp_path / "sharded.npy"
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
-    r = subprocess.run([sys.executable, "-c", SHARDED], env=env, capture_output=True,
-                       text=True, timeout=600)
+    r = subprocess.run([sys.executable, "-c", SHARDED, str(out_path)], env=env,
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "ok (3, 10)" in r.stdout
+    assert "ok (6, 10)" in r.stdout
+    np.testing.assert_allclose(np.load(out_path), np.asarray(grid_run[2]["bottom_pressure"]),
+                               rtol=1e-12, atol=1e-9)

@@ -82,8 +82,8 @@ def test_rollout_matches_simulate_and_jit(small):
 
 def test_vmap_over_parameters_equals_separate_runs(small):
     values = jnp.array([0.5, 1.0])
-    f = lambda r: jaxmps.rollout(small, small.params.replace(relax=r), 12, chunk=6)["column_height"]
-    batched = jax.vmap(f)(values)
+    f = jax.jit(lambda r: jaxmps.rollout(small, small.params.replace(relax=r), 12, chunk=6)["column_height"])
+    batched = jax.jit(jax.vmap(f))(values)
     for k, r in enumerate(values):
         np.testing.assert_allclose(np.asarray(batched[k]), np.asarray(f(r)), rtol=1e-10)
 
@@ -95,9 +95,10 @@ def test_gradient_through_rollout_is_finite_and_matches_fd(small):
         tr = jaxmps.rollout(small, small.params.replace(gz=gz), 8, chunk=4)
         return jnp.mean(tr["column_height"])
 
-    g = jax.grad(loss)(jnp.float64(-9.81))
+    vg = jax.jit(jax.value_and_grad(loss))  # one compilation for the gradient and the FD
+    g = vg(jnp.float64(-9.81))[1]
     h = 1e-4
-    fd = (loss(-9.81 + h) - loss(-9.81 - h)) / (2 * h)
+    fd = (vg(jnp.float64(-9.81 + h))[0] - vg(jnp.float64(-9.81 - h))[0]) / (2 * h)
     assert np.isfinite(float(g)) and float(g) != 0.0
     assert float(g) == pytest.approx(float(fd), rel=1e-4)
 

@@ -21,26 +21,40 @@ def _fd(f, x, rel=1e-5):
     return (f(x + h) - f(x - h)) / (2 * h)
 
 
+#: the IP2 tank is built with the corrected pressure gradient half blended in (kappa = 0.5):
+#: one compilation checks d/d(kappa) beside IP2's own coefficients
+BUILD = {"ip1": {}, "ip2": {"grad_correction": 0.5}}
+
+
+def _value_and_grad(loss):
+    """One compiled value_and_grad serves the gradient and the finite differences (a separate
+    jit(loss) would be a second compilation of the same rollout)."""
+    vg = jax.jit(jax.value_and_grad(loss))
+    return (lambda p: vg(p)[0]), (lambda p: vg(p)[1]), vg
+
+
 @pytest.fixture(scope="module", params=["ip1", "ip2"])
 def tank(request):
-    case = jaxmps.make_case("hydrostatic", model=request.param, cg_tol=1e-12, **SMALL_TANK)
+    case = jaxmps.make_case("hydrostatic", model=request.param, cg_tol=1e-12,
+                            **BUILD[request.param], **SMALL_TANK)
 
     def loss(prm):
         tr = jaxmps.rollout(case, prm, 40, chunk=10)
         return jnp.mean(tr["bottom_pressure"] ** 2) / 1e6
 
-    return case, jax.jit(loss), jax.jit(jax.grad(loss))
+    return (case, *_value_and_grad(loss))
 
 
-COEFFS = {"ip1": ("a0", "a1", "a2", "nu", "p_art"), "ip2": ("gamma", "c", "nu")}
+COEFFS = {"ip1": ("a0", "a1", "a2", "nu", "p_art"), "ip2": ("gamma", "c", "nu", "grad_correction")}
 #: FD step relative to the value: nu changes the loss by only ~3e-11 over a 1e-5 step (below
 #: the CG noise of the loss), and the loss is linear in nu far beyond 1e-2 steps.
 REL = {"nu": 1e-2}
 
 
 def test_pressure_trace_gradients_match_finite_differences(tank):
-    """d(mean squared bottom pressure over 40 steps)/d(coefficient), rel. 1e-5."""
-    case, loss, grad = tank
+    """d(mean squared bottom pressure over 40 steps)/d(coefficient), rel. 1e-5 (IP2: with the
+    corrected gradient's blend kappa among them)."""
+    case, loss, grad, _ = tank
     g = grad(case.params)
     for name in COEFFS[case.cfg.model]:
         v = float(getattr(case.params, name))
@@ -50,31 +64,12 @@ def test_pressure_trace_gradients_match_finite_differences(tank):
         assert ad == pytest.approx(fd, rel=1e-5), name
 
 
-def test_corrected_gradient_strength_gradient():
-    """IP2 tank built with the corrected gradient half blended in (grad_correction = 0.5):
-    d/d(kappa) and d/d(gamma) match central differences (one compiled value_and_grad)."""
-    case = jaxmps.make_case("hydrostatic", model="ip2", cg_tol=1e-12, grad_correction=0.5,
-                            **SMALL_TANK)
-
-    def loss(prm):
-        tr = jaxmps.rollout(case, prm, 40, chunk=10)
-        return jnp.mean(tr["bottom_pressure"] ** 2) / 1e6
-
-    vg = jax.jit(jax.value_and_grad(loss))
-    _, g = vg(case.params)
-    for name in ("grad_correction", "gamma"):
-        v = float(getattr(case.params, name))
-        fd = _fd(lambda x: float(vg(case.params.replace(**{name: x}))[0]), v)
-        assert abs(fd) > 1e-12, f"{name}: the loss does not depend on it"
-        assert float(getattr(g, name)) == pytest.approx(fd, rel=1e-5), name
-
-
 def test_jit_grad_compiles_once(tank):
-    case, _, grad = tank
+    case, _, grad, vg = tank
     grad(case.params)
-    n = grad._cache_size()
+    n = vg._cache_size()
     grad(case.params.replace(gamma=0.02, a0=0.1))  # other values: same compilation
-    assert grad._cache_size() == n == 1
+    assert vg._cache_size() == n == 1
 
 
 def test_dam_break_gradient_before_impact():
@@ -86,8 +81,8 @@ def test_dam_break_gradient_before_impact():
         tr = jaxmps.rollout(case, prm, 40, chunk=10)
         return jnp.mean(tr["column_height"]) + jnp.mean(tr["front"])
 
-    g = jax.jit(jax.grad(loss))(case.params)
-    f = jax.jit(loss)
+    f, grad, _ = _value_and_grad(loss)
+    g = grad(case.params)
     for name in ("a0", "a1", "nu"):
         v = float(getattr(case.params, name))
         fd = _fd(lambda x: float(f(case.params.replace(**{name: x}))), v, REL.get(name, 1e-5))
@@ -105,9 +100,8 @@ def test_shifting_strength_gradient():
         tr = jaxmps.rollout(case, prm, 40, chunk=10, state=s0)
         return jnp.mean(tr["bottom_pressure"] ** 2) / 1e6
 
-    grad = jax.jit(jax.grad(loss))
+    f, grad, _ = _value_and_grad(loss)
     g = grad(case.params)
-    f = jax.jit(loss)
     for name in ("shift", "a0"):
         v = float(getattr(case.params, name))
         fd = _fd(lambda x: float(f(case.params.replace(**{name: x}))), v)

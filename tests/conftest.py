@@ -1,10 +1,10 @@
 """Shared fixtures. Numerical checks run in float64; runs are shared per session so that every
 configuration compiles once (see the brief: keep the number of distinct configurations small).
 
-The suite runs on two workers (``pytest -n auto --dist loadgroup``, pytest-xdist): compilation is
-single-threaded, so a 2-core machine runs two tests' compilations side by side. Each module is one
-group (its module fixtures are built once), the modules that share the session runs below are one
-group, and each notebook is its own group. XLA executables go to a persistent compilation cache
+The suite runs on one worker per core (``pytest -n auto --dist loadgroup``, pytest-xdist): XLA's
+compilation is single-threaded, so a 2-core machine compiles two tests' configurations side by side.
+Each module is one group (its module fixtures are built once), the modules that share the session
+runs below are one group, and each notebook is its own group or joins the module it repeats. XLA executables go to a persistent compilation cache
 that the workers, the notebook kernels and the subprocess tests share, so a configuration compiled
 by one is loaded by the others (set ``JAX_COMPILATION_CACHE_DIR`` to choose the folder)."""
 import os

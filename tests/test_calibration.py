@@ -137,15 +137,16 @@ def test_ensemble_grows_capacities_on_overflow(twin):
     from jaxmps.state import Status
 
     case, _ = twin
-    cfg8 = case.cfg.replace(skin=0.0, max_neighbors=8)  # rebuilt every step, too narrow a table
-    nbr8, _ = _build_jit(case.state.position, case.state.active, cfg8)
-    small = dataclasses.replace(case, cfg=cfg8, state=case.state.replace(nbr=nbr8))
+    # rebuilt every step, a table of 24 for the tank's 28 neighbours: one growth, to 40
+    cfg24 = case.cfg.replace(skin=0.0, max_neighbors=24)
+    nbr24, _ = _build_jit(case.state.position, case.state.active, cfg24)
+    small = dataclasses.replace(case, cfg=cfg24, state=case.state.replace(nbr=nbr24))
     batch, _ = grid(case.params, a0=[0.05, 0.1])
     out = ensemble(small, batch, 6, chunk=6)
     need = int(np.max(np.asarray(out["max_neighbors"])))
-    # the reference starts with the table the growth ends at (8 -> 16 -> 24 -> 40 for the
-    # tank's 28), so the regrown ensemble and the reference share one compilation
-    cfg_ref = cfg8
+    # the reference starts with the table the growth ends at, so the regrown ensemble and the
+    # reference share one compilation
+    cfg_ref = cfg24
     while cfg_ref.max_neighbors < need:
         cfg_ref = grown(cfg_ref, Status.NEIGHBOR_OVERFLOW)
     nbr, _ = _build_jit(case.state.position, case.state.active, cfg_ref)
@@ -154,7 +155,7 @@ def test_ensemble_grows_capacities_on_overflow(twin):
     assert np.all(np.asarray(out["status"]) == 0) and np.all(np.asarray(ref["status"]) == 0)
     np.testing.assert_allclose(np.asarray(out["bottom_pressure"]),
                                np.asarray(ref["bottom_pressure"]), rtol=1e-9, atol=1e-9)
-    assert int(np.max(np.asarray(out["max_neighbors"]))) > 8
+    assert need > 24 and cfg_ref.max_neighbors == 40  # the overflow was real; one growth
 
 
 SHARDED = """

@@ -245,6 +245,23 @@ def main():
         key, _, value = item.partition("=")
         extra[key] = float(value)
     results = []
+    tag = args.tag or f"{'stroke' if args.stroke else 'goring'}_dx{args.dx}"
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
+                                capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = ""
+    meta = {"jax": jax.__version__, "device": str(jax.devices()[0]), "machine": platform.machine(),
+            "commit": commit, "dtype": "float64", "flume_length": args.flume, "set": extra}
+    path = os.path.join(RESULTS, f"solitary_wave_{tag}.json")
+
+    def save():
+        """Written after every run, so that a stopped sweep keeps the heights it finished."""
+        os.makedirs(RESULTS, exist_ok=True)
+        with open(path, "w") as f:
+            json.dump({"meta": meta, "results": results}, f, indent=1)
+        return path
+
     if args.stroke:
         for model in args.models:
             for H in args.heights:
@@ -252,6 +269,7 @@ def main():
                 for t0 in (None, T):  # None: the case default (matched peak speed)
                     results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0,
                                        x_b=args.gauge_b, extra=extra))
+                    save()
                     r = results[-1]
                     print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
                           f"crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) tail {r['tail']:.4f}",
@@ -261,6 +279,7 @@ def main():
             for H in args.heights:
                 r = one(model, H, args.dx, args.dt, args.flume, x_b=args.gauge_b, extra=extra)
                 results.append(r)
+                save()
                 print(f"{model} H={H} dx={args.dx}: crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) "
                       f"fitted {r['crest_fit']:.4f} ({100 * r['crest_fit_error']:+.1f} %) "
                       f"celerity {r['celerity']:.3f} vs {r['celerity_theory']:.3f} "
@@ -270,19 +289,7 @@ def main():
                       f"{100 * r['vol_celerity_error']:+.1f} % | fluid {r['fluid_start']}->{r['fluid_end_active']} "
                       f"gap {r['min_gap_to_paddle_over_dx']:.2f} dx  {r['ms_per_step']:.0f} ms/step "
                       f"{r['wall_s']:.0f} s", flush=True)
-    tag = args.tag or f"{'stroke' if args.stroke else 'goring'}_dx{args.dx}"
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE,
-                                capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = ""
-    os.makedirs(RESULTS, exist_ok=True)
-    meta = {"jax": jax.__version__, "device": str(jax.devices()[0]), "machine": platform.machine(),
-            "commit": commit, "dtype": "float64", "flume_length": args.flume, "set": extra}
-    path = os.path.join(RESULTS, f"solitary_wave_{tag}.json")
-    with open(path, "w") as f:
-        json.dump({"meta": meta, "results": results}, f, indent=1)
-    print("wrote", path)
+    print("wrote", save())
     for p in _figures(results, tag):
         print("figure", p)
 

@@ -388,12 +388,17 @@ def _iteration(cfg, model, probes, targets, fit, bounds, n_steps, chunk, widths,
                                 chunk=chunk)
         return _total(traces, targets, widths, data), traces
 
+    # the rollout as a jitted function of all its inputs: its value-and-gradient and the line
+    # search's evaluations below then share one trace (and one linearisation) of the rollout,
+    # instead of tracing it three times (~3 s each at the suite's tank)
+    f_jit = jax.jit(f)
+
     def step(z, opt_state, state, base, data):
         # value, gradient and the update; L-BFGS evaluates further rollouts in its line search
-        (val, traces), g = jax.value_and_grad(f, has_aux=True)(z, state, base, data)
+        (val, traces), g = jax.value_and_grad(f_jit, has_aux=True)(z, state, base, data)
         updates, opt_state = opt.update(
             g, opt_state, z, value=val, grad=g,
-            value_fn=lambda zz: f(zz, state, base, data)[0])
+            value_fn=lambda zz: f_jit(zz, state, base, data)[0])
         return optax.apply_updates(z, updates), opt_state, val, g, traces
 
     return opt, jax.jit(step)

@@ -389,8 +389,8 @@ def _iteration(cfg, model, probes, targets, fit, bounds, n_steps, chunk, widths,
         return _total(traces, targets, widths, data), traces
 
     # the rollout as a jitted function of all its inputs: its value-and-gradient and the line
-    # search's evaluations below then share one trace (and one linearisation) of the rollout,
-    # instead of tracing it three times (~3 s each at the suite's tank)
+    # search's evaluations below then reuse one trace of the rollout instead of tracing it three
+    # times (trace of the iteration 9.4-13.2 -> 3.7-4.7 s at the suite's tank)
     f_jit = jax.jit(f)
 
     def step(z, opt_state, state, base, data):

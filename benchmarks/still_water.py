@@ -1,0 +1,112 @@
+"""Velocity noise of still water: how far from rest each variant drifts in a closed tank.
+
+    python benchmarks/still_water.py                                   # IP1 and IP2, corrected
+    python benchmarks/still_water.py --variants ip1:grad_correction=1,p_art=0 ip1:grad_correction=1,p_art=0,a0=0.3
+
+The ``standing_wave`` tank with ``a = 0``: 0.4 m wide, h = 0.2 m, walls 0.4 m high, dx 0.01
+(800 fluid particles), released at rest on the lattice. At rest the exact answer is u = 0, so the
+rms fluid speed is the scheme's noise. It is split into the top three rows at t = 0 (the free
+surface) and the rest (the bulk), sampled every 0.05 s, and reported at 0.2, 0.5, 1 and 2 s,
+with the time the bulk first exceeds 1 mm/s and 10 mm/s (the growth from round-off). The
+surface noise of a flume sets the floor under a gauge reading (``solitary_wave.py``: a crest
+reading of a 0.02 m wave carries the largest excursion of the still water over its passage).
+Each variant is ``model[:key=value,key=value]`` (case keys). Writes
+``benchmarks/results/still_water_<tag>.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import jaxmps  # noqa: E402
+from jaxmps.state import Kind  # noqa: E402
+
+from _util import commit, parse_variant, write_json  # noqa: E402  (the script's own folder is on sys.path)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPORT_AT = (0.2, 0.5, 1.0, 2.0)  # s
+
+
+def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
+    model, kw = parse_variant(spec)
+    case = jaxmps.make_case("standing_wave", model=model, **{"dx": dx, "dt": dt, "a": 0.0, **kw})
+    fluid = np.asarray(case.state.kind) == Kind.FLUID
+    z0 = np.asarray(case.state.position)[fluid, 1]
+    top = z0 > z0.max() - 2.5 * case.cfg.l0  # the three rows under the free surface
+    every = max(1, int(round(0.05 / float(case.params.dt))))
+    t0 = time.perf_counter()
+    failed = None
+    try:
+        run = jaxmps.simulate(case, t_end=t_end, every=every, progress=False)
+    except jaxmps.SimulationError as e:  # report up to the failing step, say so
+        run, failed = e.run, str(e).splitlines()[0]
+    wall = time.perf_counter() - t0
+    t = np.asarray(run.frames["time"])
+    speed = np.linalg.norm(np.asarray(run.frames["velocity"])[:, fluid], axis=-1)
+    u_top = np.sqrt(np.mean(speed[:, top] ** 2, axis=1))
+    u_bulk = np.sqrt(np.mean(speed[:, ~top] ** 2, axis=1))
+
+    def at(u, ts):
+        i = int(np.argmin(np.abs(t - ts)))
+        return float(u[i]) if abs(t[i] - ts) < 0.03 else float("nan")
+
+    def first(u, level):
+        hit = np.flatnonzero(u > level)
+        return float(t[hit[0]]) if len(hit) else float("nan")
+
+    return {"variant": spec, "model": model, "keys": kw, "n_particles": case.n_particles,
+            "wall_s": wall, "failed": failed,
+            "u_top": {str(s): at(u_top, s) for s in REPORT_AT},
+            "u_bulk": {str(s): at(u_bulk, s) for s in REPORT_AT},
+            "bulk_1mm_s_at": first(u_bulk, 1e-3), "bulk_10mm_s_at": first(u_bulk, 1e-2),
+            "t": t.tolist(), "u_top_trace": u_top.tolist(), "u_bulk_trace": u_bulk.tolist()}
+
+
+def markdown(rows) -> str:
+    head = " | ".join(f"{s:g} s" for s in REPORT_AT)
+    out = [f"| variant | surface rows rms speed (mm/s) at {head} | bulk at {head} | "
+           f"bulk > 1 / 10 mm/s at (s) | note |",
+           "|---|---|---|---|---|"]
+    for r in rows:
+        top = " / ".join(f"{1e3 * r['u_top'][str(s)]:.1f}" for s in REPORT_AT)
+        bulk = " / ".join(f"{1e3 * r['u_bulk'][str(s)]:.1f}" for s in REPORT_AT)
+        out.append(f"| {r['variant']} | {top} | {bulk} | {r['bulk_1mm_s_at']:.2f} / "
+                   f"{r['bulk_10mm_s_at']:.2f} | {r['failed'] or ''} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+",
+                    default=["ip1:grad_correction=1,p_art=0", "ip1:grad_correction=1",
+                             "ip2:grad_correction=1"])
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--t-end", type=float, default=2.0, help="simulated time, s")
+    ap.add_argument("--tag", default="default")
+    args = ap.parse_args(argv)
+    rows = []
+    for spec in args.variants:
+        r = run_variant(spec, args.dx, args.dt, args.t_end)
+        rows.append(r)
+        print(f"{spec}: bulk {1e3 * r['u_bulk']['1.0']:.1f} mm/s at 1 s, surface rows "
+              f"{1e3 * r['u_top']['1.0']:.1f} mm/s ({r['wall_s']:.0f} s)", flush=True)
+    print(markdown(rows))
+    write_json(os.path.join(HERE, "results", f"still_water_{args.tag}.json"), {
+        "benchmark": "still_water", "commit": commit(), "jax": jax.__version__,
+        "device": str(jax.devices()[0]), "platform": platform.platform(), "dtype": "float64",
+        "dx": args.dx, "dt": args.dt, "t_end": args.t_end, "runs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -12,6 +12,14 @@ surface noise of a flume sets the floor under a gauge reading (``solitary_wave.p
 reading of a 0.02 m wave carries the largest excursion of the still water over its passage).
 Each variant is ``model[:key=value,key=value]`` (case keys). Writes
 ``benchmarks/results/still_water_<tag>.json``.
+
+    python benchmarks/still_water.py --flume 6.0 --variants ip1:grad_correction=1,p_art=0
+
+``--flume L`` runs the ``solitary_wave`` flume of length L instead, with the paddle held (the
+``stroke`` law with A = 0.1 mm), for 3.6 s (≈ 7 min at dx 0.01 in the 6 m flume). It reports the
+volume gauge at 2 m (max |eta| per 0.2 s of the 0.05 s average) and what that noise does to the
+crest and fitted-height readings of the five target heights (:func:`jaxmps.flume.noise_bias`,
+pieces from 1.2 s on).
 """
 from __future__ import annotations
 
@@ -28,12 +36,14 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
+from jaxmps import flume  # noqa: E402
 from jaxmps.state import Kind  # noqa: E402
 
 from _util import commit, parse_variant, write_json  # noqa: E402  (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPORT_AT = (0.2, 0.5, 1.0, 2.0)  # s
+HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)  # m, the issue's solitary waves
 
 
 def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
@@ -71,6 +81,40 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
             "t": t.tolist(), "u_top_trace": u_top.tolist(), "u_bulk_trace": u_bulk.tolist()}
 
 
+def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6) -> dict:
+    """The flume with the paddle held: the 2 m volume gauge and its effect on wave readings."""
+    model, kw = parse_variant(spec)
+    case = jaxmps.make_case("solitary_wave", model=model, **{
+        "dx": dx, "dt": dt, "paddle_law": "stroke", "A": 1e-4, "t0": 1.0, "flume_length": length,
+        "gauges": (1.0,), **kw})
+    t0 = time.perf_counter()
+    run = jaxmps.simulate(case, t_end=t_end, every=10**6, progress=False)
+    wall = time.perf_counter() - t0
+    t, eta = (np.asarray(a) for a in run.probes["volume_WH"])
+    sm = flume.smooth(t, eta, 0.05)
+    windows = [float(np.max(np.abs(sm[(t >= a) & (t < a + 0.2)]))) for a in np.arange(0, t_end - 1e-9, 0.2)]
+    h = case.settings["depth_built"]
+    bias = {str(H): flume.noise_bias(t, eta, H, h, t_from=1.2) for H in HEIGHTS}
+    keep = max(1, len(t) // 2000)
+    return {"variant": spec, "model": model, "keys": kw, "flume_length": length,
+            "n_particles": case.n_particles, "wall_s": wall, "max_abs_eta_per_0.2s": windows,
+            "rms_after_1.2s": float(np.std(eta[t > 1.2])), "noise_bias": bias,
+            "t": t[::keep].tolist(), "eta": eta[::keep].tolist()}
+
+
+def flume_markdown(r) -> str:
+    out = [f"{r['variant']}, {r['flume_length']:g} m flume, 2 m volume gauge: max |eta| per 0.2 s "
+           + " ".join(f"{1e3 * v:.2f}" for v in r["max_abs_eta_per_0.2s"])
+           + f" mm; rms after 1.2 s {1e3 * r['rms_after_1.2s']:.2f} mm",
+           "| H (m) | pieces | crest with noise: mean (range) | fitted with noise: mean (range) |",
+           "|---|---|---|---|"]
+    for H, b in r["noise_bias"].items():
+        out.append(f"| {float(H):.3f} | {b['pieces']} | {100 * b['crest_mean']:+.1f} % "
+                   f"({100 * b['crest_min']:+.1f} … {100 * b['crest_max']:+.1f}) | "
+                   f"{100 * b['fit_mean']:+.1f} % ({100 * b['fit_min']:+.1f} … {100 * b['fit_max']:+.1f}) |")
+    return "\n".join(out)
+
+
 def markdown(rows) -> str:
     head = " | ".join(f"{s:g} s" for s in REPORT_AT)
     out = [f"| variant | surface rows rms speed (mm/s) at {head} | bulk at {head} | "
@@ -93,7 +137,19 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--t-end", type=float, default=2.0, help="simulated time, s")
     ap.add_argument("--tag", default="default")
+    ap.add_argument("--flume", type=float, default=None,
+                    help="flume length, m: the solitary_wave flume with the paddle held instead of the tank")
     args = ap.parse_args(argv)
+    if args.flume is not None:
+        rows = []
+        for spec in args.variants:
+            rows.append(run_flume(spec, args.flume, args.dx, args.dt))
+            print(flume_markdown(rows[-1]), flush=True)
+        write_json(os.path.join(HERE, "results", f"still_water_flume_{args.tag}.json"), {
+            "benchmark": "still_water_flume", "commit": commit(), "jax": jax.__version__,
+            "device": str(jax.devices()[0]), "platform": platform.platform(), "dtype": "float64",
+            "dx": args.dx, "dt": args.dt, "runs": rows})
+        return 0
     rows = []
     for spec in args.variants:
         r = run_variant(spec, args.dx, args.dt, args.t_end)

@@ -445,6 +445,43 @@ def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,
             "celerity_error": cel / c - 1}
 
 
+def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = G,
+               t_from: float = 0.0) -> dict[str, float]:
+    """What a gauge's own still-water noise does to the crest and fitted readings of a wave of
+    height H (m) on depth h (m): the exact wave H sech^2((t - t_c)/tau) (tau = 1/(kc), t_c
+    mid-window) plus each 4 tau-long piece of ``noise`` (m, on the uniform times ``t``, s) that
+    starts at or after ``t_from`` (s), one piece per sample, read by :func:`crest` and
+    :func:`fit_height` as the runs are.
+
+    Returns:
+      dict with ``pieces`` (count), ``crest_mean``, ``crest_min``, ``crest_max`` and ``fit_mean``,
+      ``fit_min``, ``fit_max`` (relative errors, e.g. +0.05 = 5 % high), and ``crest_clean``,
+      the crest reading's error without noise (the moving average's own lowering).
+
+    Raises:
+      ValueError: the record after ``t_from`` is shorter than 4 tau.
+    """
+    t, noise = np.asarray(t, float), np.asarray(noise, float)
+    k, c, _, _ = solitary_constants(H, h, g)
+    tau = 1.0 / (k * c)
+    dt = t[1] - t[0]
+    tt = np.arange(0.0, 4.0 * tau + 0.5 * dt, dt)
+    tc = tt[len(tt) // 2]
+    wave = H / np.cosh((tt - tc) / tau) ** 2
+    first = int(np.searchsorted(t, t_from))
+    starts = range(first, len(t) - len(tt) + 1)
+    if len(starts) < 1:
+        raise ValueError(f"the noise record after t = {t_from:g} s is shorter than 4 tau = "
+                         f"{4 * tau:.3g} s, the window of a wave of H = {H:g} m")
+    cr = np.array([crest(tt, wave + noise[i:i + len(tt)], tau=tau)["height"] for i in starts]) / H - 1
+    fit = np.array([fit_height(tt, wave + noise[i:i + len(tt)], H, h, tc, g)["height"]
+                    for i in starts]) / H - 1
+    return {"pieces": len(cr), "crest_mean": float(cr.mean()), "crest_min": float(cr.min()),
+            "crest_max": float(cr.max()), "fit_mean": float(fit.mean()),
+            "fit_min": float(fit.min()), "fit_max": float(fit.max()),
+            "crest_clean": crest(tt, wave, tau=tau)["height"] / H - 1}
+
+
 def crest_time(x: float, H: float, h: float, g: float = G) -> float:
     """Time (s) at which the Goring paddle's analytic crest passes x (m): (x + 3.8/k)/c."""
     k, c, _, _ = solitary_constants(H, h, g)

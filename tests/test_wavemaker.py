@@ -110,6 +110,30 @@ def test_fitted_height_reads_through_particle_gauge_noise(H_true):
     assert m["crest_fit"] == pytest.approx(flume.fit_height(t, noisy, 0.05, h, m["crest_time"])["height"])
 
 
+def test_noise_bias_of_the_crest_reading():
+    """``flume.noise_bias``: without noise every piece reads the clean wave (crest lowered only by
+    its moving average, the fit exact to its grid); with white noise of 0.1 H the maximum reads
+    high on average while the least-squares height stays unbiased; a record shorter than the
+    wave's 4 tau window is an error."""
+    from jaxmps.wavemaker import solitary_constants
+
+    H, h = 0.05, 0.2
+    k, c, _, _ = solitary_constants(H, h, 9.81)
+    tau = 1.0 / (k * c)
+    t = np.arange(0.0, 2.0, 0.02)
+    n_win = len(np.arange(0.0, 4.0 * tau + 0.01, 0.02))
+    quiet = flume.noise_bias(t, np.zeros_like(t), H, h, t_from=0.3)
+    assert quiet["pieces"] == len(t) - n_win + 1 - int(np.searchsorted(t, 0.3))
+    assert quiet["crest_mean"] == pytest.approx(quiet["crest_clean"], abs=1e-12)
+    assert -0.01 < quiet["crest_clean"] < 0.0
+    assert abs(quiet["fit_mean"]) < 1e-3
+    noisy = flume.noise_bias(t, np.random.default_rng(3).normal(0.0, 0.1 * H, t.shape), H, h)
+    assert noisy["crest_mean"] > quiet["crest_clean"] + 0.03
+    assert abs(noisy["fit_mean"]) < 0.5 * noisy["crest_mean"]
+    assert noisy["crest_min"] < noisy["crest_mean"] < noisy["crest_max"]
+    with pytest.raises(ValueError, match="shorter than 4 tau"):
+        flume.noise_bias(t[:20], np.zeros(20), H, h)
+
 
 # ------------------------------------------------------------------------------------------------
 # the volume gauge on synthetic particle sets (no simulation)

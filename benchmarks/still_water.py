@@ -19,7 +19,7 @@ Each variant is ``model[:key=value,key=value]`` (case keys). Writes
 ``stroke`` law with A = 0.1 mm), for 3.6 s (≈ 7 min at dx 0.01 in the 6 m flume). It reports the
 volume gauge at 2 m (max |eta| per 0.2 s of the 0.05 s average) and what that noise does to the
 crest and fitted-height readings of the five target heights (:func:`jaxmps.flume.noise_bias`,
-pieces from 1.2 s on).
+a piece every 10 ms from 1.2 s on).
 """
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6
     sm = flume.smooth(t, eta, 0.05)
     windows = [float(np.max(np.abs(sm[(t >= a) & (t < a + 0.2)]))) for a in np.arange(0, t_end - 1e-9, 0.2)]
     h = case.settings["depth_built"]
-    bias = {str(H): flume.noise_bias(t, eta, H, h, t_from=1.2) for H in HEIGHTS}
+    bias = {str(H): flume.noise_bias(t, eta, H, h, t_from=1.2, every=0.01) for H in HEIGHTS}
     keep = max(1, len(t) // 2000)
     return {"variant": spec, "model": model, "keys": kw, "flume_length": length,
             "n_particles": case.n_particles, "wall_s": wall, "max_abs_eta_per_0.2s": windows,

@@ -446,12 +446,12 @@ def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,
 
 
 def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = G,
-               t_from: float = 0.0) -> dict[str, float]:
+               t_from: float = 0.0, every: float = 0.0) -> dict[str, float]:
     """What a gauge's own still-water noise does to the crest and fitted readings of a wave of
     height H (m) on depth h (m): the exact wave H sech^2((t - t_c)/tau) (tau = 1/(kc), t_c
     mid-window) plus each 4 tau-long piece of ``noise`` (m, on the uniform times ``t``, s) that
-    starts at or after ``t_from`` (s), one piece per sample, read by :func:`crest` and
-    :func:`fit_height` as the runs are.
+    starts at or after ``t_from`` (s), one piece every ``every`` seconds (0: every sample), read
+    by :func:`crest` and :func:`fit_height` as the runs are.
 
     Returns:
       dict with ``pieces`` (count), ``crest_mean``, ``crest_min``, ``crest_max`` and ``fit_mean``,
@@ -469,7 +469,7 @@ def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = 
     tc = tt[len(tt) // 2]
     wave = H / np.cosh((tt - tc) / tau) ** 2
     first = int(np.searchsorted(t, t_from))
-    starts = range(first, len(t) - len(tt) + 1)
+    starts = range(first, len(t) - len(tt) + 1, max(1, int(round(every / dt))))
     if len(starts) < 1:
         raise ValueError(f"the noise record after t = {t_from:g} s is shorter than 4 tau = "
                          f"{4 * tau:.3g} s, the window of a wave of H = {H:g} m")

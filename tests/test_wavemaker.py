@@ -127,6 +127,8 @@ def test_noise_bias_of_the_crest_reading():
     assert quiet["crest_mean"] == pytest.approx(quiet["crest_clean"], abs=1e-12)
     assert -0.01 < quiet["crest_clean"] < 0.0
     assert abs(quiet["fit_mean"]) < 1e-3
+    assert flume.noise_bias(t, np.zeros_like(t), H, h, every=0.1)["pieces"] == len(
+        range(0, len(t) - n_win + 1, 5))
     noisy = flume.noise_bias(t, np.random.default_rng(3).normal(0.0, 0.1 * H, t.shape), H, h)
     assert noisy["crest_mean"] > quiet["crest_clean"] + 0.03
     assert abs(noisy["fit_mean"]) < 0.5 * noisy["crest_mean"]

@@ -128,6 +128,14 @@ def markdown(rows) -> str:
     return "\n".join(out)
 
 
+def _write(args, name: str, rows: list, **extra) -> None:
+    """The results file of either mode, with the run's metadata."""
+    write_json(os.path.join(HERE, "results", f"{name}_{args.tag}.json"), {
+        "benchmark": name, "commit": commit(), "jax": jax.__version__,
+        "device": str(jax.devices()[0]), "platform": platform.platform(), "dtype": "float64",
+        "dx": args.dx, "dt": args.dt, **extra, "runs": rows})
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", nargs="+",
@@ -145,10 +153,7 @@ def main(argv=None) -> int:
         for spec in args.variants:
             rows.append(run_flume(spec, args.flume, args.dx, args.dt))
             print(flume_markdown(rows[-1]), flush=True)
-        write_json(os.path.join(HERE, "results", f"still_water_flume_{args.tag}.json"), {
-            "benchmark": "still_water_flume", "commit": commit(), "jax": jax.__version__,
-            "device": str(jax.devices()[0]), "platform": platform.platform(), "dtype": "float64",
-            "dx": args.dx, "dt": args.dt, "runs": rows})
+        _write(args, "still_water_flume", rows)
         return 0
     rows = []
     for spec in args.variants:
@@ -157,10 +162,7 @@ def main(argv=None) -> int:
         print(f"{spec}: bulk {1e3 * r['u_bulk']['1.0']:.1f} mm/s at 1 s, surface rows "
               f"{1e3 * r['u_top']['1.0']:.1f} mm/s ({r['wall_s']:.0f} s)", flush=True)
     print(markdown(rows))
-    write_json(os.path.join(HERE, "results", f"still_water_{args.tag}.json"), {
-        "benchmark": "still_water", "commit": commit(), "jax": jax.__version__,
-        "device": str(jax.devices()[0]), "platform": platform.platform(), "dtype": "float64",
-        "dx": args.dx, "dt": args.dt, "t_end": args.t_end, "runs": rows})
+    _write(args, "still_water", rows, t_end=args.t_end)
     return 0
 
 

@@ -473,9 +473,9 @@ def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = 
     if len(starts) < 1:
         raise ValueError(f"the noise record after t = {t_from:g} s is shorter than 4 tau = "
                          f"{4 * tau:.3g} s, the window of a wave of H = {H:g} m")
-    cr = np.array([crest(tt, wave + noise[i:i + len(tt)], tau=tau)["height"] for i in starts]) / H - 1
-    fit = np.array([fit_height(tt, wave + noise[i:i + len(tt)], H, h, tc, g)["height"]
-                    for i in starts]) / H - 1
+    pieces = [wave + noise[i:i + len(tt)] for i in starts]
+    cr = np.array([crest(tt, y, tau=tau)["height"] for y in pieces]) / H - 1
+    fit = np.array([fit_height(tt, y, H, h, tc, g)["height"] for y in pieces]) / H - 1
     return {"pieces": len(cr), "crest_mean": float(cr.mean()), "crest_min": float(cr.min()),
             "crest_max": float(cr.max()), "fit_mean": float(fit.mean()),
             "fit_min": float(fit.min()), "fit_max": float(fit.max()),

@@ -116,7 +116,7 @@ def flume_markdown(r) -> str:
 
 
 def markdown(rows) -> str:
-    head = " | ".join(f"{s:g} s" for s in REPORT_AT)
+    head = " / ".join(f"{s:g}" for s in REPORT_AT) + " s"
     out = [f"| variant | surface rows rms speed (mm/s) at {head} | bulk at {head} | "
            f"bulk > 1 / 10 mm/s at (s) | note |",
            "|---|---|---|---|---|"]

@@ -32,6 +32,7 @@ def hydrostatic(model: str, dx: float) -> dict:
     t0 = time.perf_counter()
     run = jaxmps.simulate(case, t_end=2.0, every=500)
     t, p = run.probes["bottom_pressure"]
+    _, floor = run.probes["floor_pressure"]
     fluid = np.asarray(case.state.kind) == Kind.FLUID
     H = float(np.asarray(case.state.position)[fluid, 1].max())
     late = t > 1.0
@@ -40,6 +41,9 @@ def hydrostatic(model: str, dx: float) -> dict:
         "mean_over_rhogH": float(p[late].mean() / (RHO * G * H)),
         "mean_over_rhog_H_half_l0": float(p[late].mean() / (RHO * G * (H + dx / 2))),
         "std_over_rhogH": float(p[late].std() / (RHO * G * H)),
+        # the middle half of the floor averaged: BP's single particle is a noisier sample
+        "floor_patch_over_rhog_H_half_l0": float(
+            floor[late].mean() / (RHO * G * (H + dx / 2))),
         "probe": run.probe_info["bottom_pressure"]["description"],
     }
 
@@ -96,7 +100,8 @@ def main(argv=None):
     h = res["hydrostatic"]
     print(f"hydrostatic dx=0.02 {args.model}: mean/(rho g H) = {h['mean_over_rhogH']:.4f}, "
           f"mean/(rho g (H + l0/2)) = {h['mean_over_rhog_H_half_l0']:.4f}, "
-          f"std/(rho g H) = {h['std_over_rhogH']:.3f}")
+          f"std/(rho g H) = {h['std_over_rhogH']:.3f}, floor patch mean/(rho g (H + l0/2)) = "
+          f"{h['floor_patch_over_rhog_H_half_l0']:.4f}")
     for d in res["dam_break"]:
         print(f"dam break dx={d['dx']} dt={d['dt']:g}: front time vs Koshizuka-Oka 1996 mean |dT|/T "
               f"= {100 * d['rel_dT_mean_abs']:.1f} % (max {100 * d['rel_dT_max_abs']:.1f} %), far wall at "

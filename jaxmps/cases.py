@@ -160,13 +160,20 @@ def _build_hydrostatic(s) -> Geometry:
     first = np.zeros(len(pos), bool)
     first[len(fluid):] = np.isclose(wall[:, 1], 0.0) & (kinds == Kind.WALL)
     i = _nearest(pos, first, (w / 2, 0.0))
+    # the middle half of the floor, away from the side walls' corners: a patch mean that
+    # averages BP's particle-to-particle pressure spikes (one particle reads 0 half the time)
+    patch = tuple(int(k) for k in np.flatnonzero(first & (np.abs(pos[:, 0] - w / 2) <= w / 4 + 1e-9)))
     probes = (ParticlePressure(
         "bottom_pressure", (i,), description=(
             f"first-layer floor wall particle #{i} at x = {pos[i, 0]:.4f} m, z = {pos[i, 1]:.4f} m"
-            f" (analytic rho g H = {1000 * 9.81 * h:.1f} Pa for rho = 1000)")),)
+            f" (analytic rho g H = {1000 * 9.81 * h:.1f} Pa for rho = 1000)")),
+        ParticlePressure(
+            "floor_pressure", patch, description=(
+                f"mean of the {len(patch)} first-layer floor wall particles at z = 0 with "
+                f"|x - {w / 2:g}| <= {w / 4:g} m (the middle half of the floor)")))
     lo, hi = _domain(w, tank_h, s, l0, nw + nd)
     return Geometry(pos, kind, probes, lo, hi, math.sqrt(2 * 9.81 * h),
-                    {"probe_particle": {"bottom_pressure": i}})
+                    {"probe_particle": {"bottom_pressure": i, "floor_pressure": list(patch)}})
 
 
 def _build_dam_break(s) -> Geometry:

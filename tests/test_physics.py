@@ -1,32 +1,64 @@
-"""Physics checks of the BP engine at coarse resolution (numbers also reported by
+"""Physics checks of the engine (BP unless named) at coarse resolution (numbers also reported by
 ``benchmarks/validate_engine.py`` at the study's resolution)."""
 import os
 
 import numpy as np
 import pytest
 
+import jaxmps
 from jaxmps.state import Kind
 
 REF = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference")
 RHO, G = 1000.0, 9.81
 
 
+def _floor_reference(case):
+    """rho g (H + l0/2): the floor probes (first wall layer, z = 0) sit half a spacing below the
+    fluid's physical floor face, and the surface face is half a spacing above the top node H."""
+    fluid = np.asarray(case.state.kind) == Kind.FLUID
+    top = float(np.asarray(case.state.position)[fluid, 1].max())  # = H (top node)
+    return RHO * G * (top + 0.5 * case.cfg.l0), RHO * G * top
+
+
 def test_hydrostatic_bottom_pressure(hydro_case, hydro_run):
-    """Time-averaged bottom pressure after the first second against rho g (H + l0/2): the probe
-    (first floor wall layer) sits half a spacing below the fluid's physical floor face."""
-    t, p = hydro_run.probes["bottom_pressure"]
-    l0 = hydro_case.cfg.l0
-    fluid = np.asarray(hydro_case.state.kind) == Kind.FLUID
-    top = float(np.asarray(hydro_case.state.position)[fluid, 1].max())  # = H (top node)
-    ref = RHO * G * (top + 0.5 * l0)  # surface face at H + l0/2, probe at z = 0
+    """BP: the floor patch's time-averaged pressure after the first second near rho g (H + l0/2).
+
+    BP at rest is noisy (the study's point): the patch mean's standard deviation in time is
+    ~1.4 rho g H, and its 1-s mean is a chaotic sample. Over 16 runs from the lattice perturbed
+    by 1e-12 m it read +0.5 ... +5.7 % (mean +1.6 %, sd 1.5 %) from rho g (H + l0/2); the single
+    middle particle read -0.7 ... +11.5 %. So BP gets a bound of 8 % on the patch; the 2 %
+    between rho g (H + l0/2) and rho g H is checked on IP1 (next test)."""
+    t, p = hydro_run.probes["floor_pressure"]
+    ref, _ = _floor_reference(hydro_case)
     late = t > 1.0
     mean = p[late].mean()
-    assert abs(mean / ref - 1) < 0.03, (mean, ref)
-    # BP at rest is noisy (the study's point); the noise must stay bounded, and the pressure
-    # field must not drift: first and second half of the window agree within the noise.
+    assert abs(mean / ref - 1) < 0.08, (mean, ref)
+    # the noise must stay bounded, and the pressure field must not drift: first and second
+    # half of the window agree within the noise (measured: <= 2 % of the reference)
     assert p[late].std() < 3.0 * ref
     half = late & (t > 1.5)
     assert abs(p[half].mean() - mean) < 0.2 * ref
+
+
+@pytest.fixture(scope="module")
+def ip1_tank():
+    case = jaxmps.make_case("hydrostatic", dx=0.02, model="ip1")
+    return case, jaxmps.simulate(case, t_end=2.0, every=10**6)
+
+
+def test_ip1_floor_pressure_is_hydrostatic_to_the_surface_face(ip1_tank):
+    """IP1 (the study's coefficients) at rest: the floor patch's mean after 1 s within 1 % of
+    rho g (H + l0/2), and so more than 1 % from rho g H (2 % lower). Measured over 6 runs from
+    the lattice perturbed by 1e-12 m: -0.19 ... +0.12 %, a time fluctuation of 0.11-0.12 rho g H."""
+    case, run = ip1_tank
+    t, p = run.probes["floor_pressure"]
+    ref, rho_g_h = _floor_reference(case)
+    late = t > 1.0
+    mean = p[late].mean()
+    assert abs(mean / ref - 1) < 0.01, (mean, ref)
+    assert abs(mean / rho_g_h - 1) > 0.01, (mean, rho_g_h)
+    assert p[late].std() < 0.2 * ref
+    assert int(run.state.status) == 0
 
 
 def test_hydrostatic_water_stays_in_place(hydro_case, hydro_run):

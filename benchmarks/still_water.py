@@ -43,6 +43,7 @@ from _util import commit, parse_variant, write_json  # noqa: E402  (the script's
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPORT_AT = (0.2, 0.5, 1.0, 2.0)  # s
+GROWTH = (0.1, 0.25)  # s, the window of the noise's exponential growth (tank, dx 0.01)
 HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)  # m, the solitary waves
 
 
@@ -64,10 +65,15 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
     speed = np.linalg.norm(np.asarray(run.frames["velocity"])[:, fluid], axis=-1)
     u_top = np.sqrt(np.mean(speed[:, top] ** 2, axis=1))
     u_bulk = np.sqrt(np.mean(speed[:, ~top] ** 2, axis=1))
+    u_all = np.sqrt(np.mean(speed ** 2, axis=1))
+    x0 = np.asarray(case.state.position)[fluid, 0]
+    walls = (x0 < x0.min() + 1.5 * case.cfg.l0) | (x0 > x0.max() - 1.5 * case.cfg.l0)
 
     def at(u, ts):
         i = int(np.argmin(np.abs(t - ts)))
         return float(u[i]) if abs(t[i] - ts) < 0.03 else float("nan")
+
+    i_w = int(np.argmin(np.abs(t - GROWTH[0])))
 
     def first(u, level):
         hit = np.flatnonzero(u > level)
@@ -78,6 +84,12 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
             "u_top": {str(s): at(u_top, s) for s in REPORT_AT},
             "u_bulk": {str(s): at(u_bulk, s) for s in REPORT_AT},
             "bulk_1mm_s_at": first(u_bulk, 1e-3), "bulk_10mm_s_at": first(u_bulk, 1e-2),
+            # e-folding rate of the whole fluid's rms speed over its exponential phase
+            "growth_per_s": float(np.log(at(u_all, GROWTH[1]) / at(u_all, GROWTH[0]))
+                                  / (GROWTH[1] - GROWTH[0])),
+            # where it starts: the two fluid columns beside each wall against the rest, at 0.1 s
+            "wall_columns_over_rest": float(np.sqrt(np.mean(speed[:, walls] ** 2, axis=1))[i_w]
+                                            / np.sqrt(np.mean(speed[:, ~walls] ** 2, axis=1))[i_w]),
             "t": t.tolist(), "u_top_trace": u_top.tolist(), "u_bulk_trace": u_bulk.tolist()}
 
 
@@ -118,13 +130,14 @@ def flume_markdown(r) -> str:
 def markdown(rows) -> str:
     head = " / ".join(f"{s:g}" for s in REPORT_AT) + " s"
     out = [f"| variant | surface rows rms speed (mm/s) at {head} | bulk at {head} | "
-           f"bulk > 1 / 10 mm/s at (s) | note |",
-           "|---|---|---|---|---|"]
+           f"bulk > 1 / 10 mm/s at (s) | growth (1/s) | wall columns / rest at {GROWTH[0]:g} s | note |",
+           "|---|---|---|---|---|---|---|"]
     for r in rows:
         top = " / ".join(f"{1e3 * r['u_top'][str(s)]:.1f}" for s in REPORT_AT)
         bulk = " / ".join(f"{1e3 * r['u_bulk'][str(s)]:.1f}" for s in REPORT_AT)
         out.append(f"| {r['variant']} | {top} | {bulk} | {r['bulk_1mm_s_at']:.2f} / "
-                   f"{r['bulk_10mm_s_at']:.2f} | {r['failed'] or ''} |")
+                   f"{r['bulk_10mm_s_at']:.2f} | {r['growth_per_s']:.1f} | "
+                   f"{r['wall_columns_over_rest']:.1f} | {r['failed'] or ''} |")
     return "\n".join(out)
 
 

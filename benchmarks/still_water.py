@@ -51,8 +51,10 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
     model, kw = parse_variant(spec)
     case = jaxmps.make_case("standing_wave", model=model, **{"dx": dx, "dt": dt, "a": 0.0, **kw})
     fluid = np.asarray(case.state.kind) == Kind.FLUID
-    z0 = np.asarray(case.state.position)[fluid, 1]
-    top = z0 > z0.max() - 2.5 * case.cfg.l0  # the three rows under the free surface
+    x0, z0 = np.asarray(case.state.position)[fluid].T
+    l0 = case.cfg.l0
+    top = z0 > z0.max() - 2.5 * l0  # the three rows under the free surface
+    walls = (x0 < x0.min() + 1.5 * l0) | (x0 > x0.max() - 1.5 * l0)  # two columns beside each wall
     every = max(1, int(round(0.05 / float(case.params.dt))))
     t0 = time.perf_counter()
     failed = None
@@ -63,17 +65,16 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
     wall = time.perf_counter() - t0
     t = np.asarray(run.frames["time"])
     speed = np.linalg.norm(np.asarray(run.frames["velocity"])[:, fluid], axis=-1)
-    u_top = np.sqrt(np.mean(speed[:, top] ** 2, axis=1))
-    u_bulk = np.sqrt(np.mean(speed[:, ~top] ** 2, axis=1))
-    u_all = np.sqrt(np.mean(speed ** 2, axis=1))
-    x0 = np.asarray(case.state.position)[fluid, 0]
-    walls = (x0 < x0.min() + 1.5 * case.cfg.l0) | (x0 > x0.max() - 1.5 * case.cfg.l0)
+
+    def rms(mask):
+        """(frames,) rms speed of the fluid particles in ``mask``, m/s."""
+        return np.sqrt(np.mean(speed[:, mask] ** 2, axis=1))
+
+    u_top, u_bulk, u_all = rms(top), rms(~top), rms(np.ones_like(top))
 
     def at(u, ts):
         i = int(np.argmin(np.abs(t - ts)))
         return float(u[i]) if abs(t[i] - ts) < 0.03 else float("nan")
-
-    i_w = int(np.argmin(np.abs(t - GROWTH[0])))
 
     def first(u, level):
         hit = np.flatnonzero(u > level)
@@ -88,8 +89,7 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
             "growth_per_s": float(np.log(at(u_all, GROWTH[1]) / at(u_all, GROWTH[0]))
                                   / (GROWTH[1] - GROWTH[0])),
             # where it starts: the two fluid columns beside each wall against the rest, at 0.1 s
-            "wall_columns_over_rest": float(np.sqrt(np.mean(speed[:, walls] ** 2, axis=1))[i_w]
-                                            / np.sqrt(np.mean(speed[:, ~walls] ** 2, axis=1))[i_w]),
+            "wall_columns_over_rest": at(rms(walls) / rms(~walls), GROWTH[0]),
             "t": t.tolist(), "u_top_trace": u_top.tolist(), "u_bulk_trace": u_bulk.tolist()}
 
 

@@ -207,6 +207,68 @@ def reanalyse(path):
         print("figure", p)
 
 
+def ensemble(paths, gauge="vol"):
+    """Several realisations of the same runs (e.g. Δt 0.99e-3 / 1e-3 / 1.01e-3 s), read together.
+
+    For each (model, H) found in more than one file: every run's crest / fitted / celerity, their
+    mean and sample standard deviation, and the same readings of the mean trace (each run's gauge
+    records interpolated onto a common 5 ms grid and averaged: the still-water noise, chaotic and
+    uncorrelated between realisations, falls as 1/sqrt(runs), the wave does not). Also the
+    fitted arrival time at each gauge against the theory's (:func:`jaxmps.flume.crest_time`):
+    whether a celerity error comes from the generation (early or late at 2 m already) or from the
+    propagation between the gauges. ``gauge``: "vol" (volume gauges) or "eta" (highest particle).
+    """
+    from jaxmps import flume as fl
+
+    keys = ("vol_2m", "vol_b") if gauge == "vol" else ("eta_2m", "eta_b")
+    groups = {}
+    for path in paths:
+        with open(path) as f:
+            for r in json.load(f)["results"]:
+                groups.setdefault((r["model"], r["law"], r["H"], r["dx"], r["flume_length"],
+                                   r.get("x_b", 3.0)), []).append((os.path.basename(path), r))
+    out = []
+    for (model, law, H, dx, flume, x_b), runs in sorted(groups.items()):
+        if len(runs) < 2:
+            continue
+        h = runs[0][1]["h"]
+        t_end = min(r["trace"]["t"][-1] for _, r in runs)
+        grid = np.arange(0.0, t_end, 0.005)
+        rows, mean_a, mean_b = [], [], []
+        for name, r in runs:
+            t = np.asarray(r["trace"]["t"])
+            a, b = (np.interp(grid, t, np.asarray(r["trace"][k])) for k in keys)
+            m = _gauge_metrics(grid, a, b, x_b, H, h, flume)
+            lag = []
+            for e, x in ((a, 2.0), (b, x_b)):
+                peak = grid[int(np.argmax(fl.smooth(grid, e, 0.05)))]
+                lag.append(fl.fit_height(grid, e, H, h, peak)["time"] - fl.crest_time(x, H, h))
+            rows.append({"file": name, "dt": r["dt"], "crest_error": m["crest_error"],
+                         "fit_error": m["crest_fit_error"], "celerity_error": m["celerity_error"],
+                         "lag_a_ms": 1e3 * lag[0], "lag_b_ms": 1e3 * lag[1]})
+            mean_a.append(a)
+            mean_b.append(b)
+        mm = _gauge_metrics(grid, np.mean(mean_a, 0), np.mean(mean_b, 0), x_b, H, h, flume)
+        stat = {k: (float(np.mean([r[k] for r in rows])), float(np.std([r[k] for r in rows], ddof=1)))
+                for k in ("crest_error", "fit_error", "celerity_error", "lag_a_ms", "lag_b_ms")}
+        out.append({"model": model, "law": law, "H": H, "dx": dx, "flume_length": flume, "x_b": x_b,
+                    "gauge": gauge, "runs": rows, "mean_sd": stat,
+                    "mean_trace": {"crest_error": mm["crest_error"], "fit_error": mm["crest_fit_error"],
+                                   "celerity_error": mm["celerity_error"]}})
+        print(f"{model} H={H} dx={dx} flume {flume:g} m, {len(rows)} runs ({gauge} gauges): "
+              f"crest / fitted / celerity (%), fitted arrival - theory at 2 m and {x_b:g} m (ms)")
+        for r in rows:
+            print(f"  {r['file']:<45} dt {r['dt']:.5f}: {100 * r['crest_error']:+5.1f} / "
+                  f"{100 * r['fit_error']:+5.1f} / {100 * r['celerity_error']:+5.1f}   "
+                  f"{r['lag_a_ms']:+6.1f} {r['lag_b_ms']:+6.1f}")
+        print("  mean ± sd of the runs"
+              + "".join(f"  {k} {s[0] * (1 if 'lag' in k else 100):+.1f} ± {s[1] * (1 if 'lag' in k else 100):.1f}"
+                        for k, s in stat.items()))
+        print(f"  the mean trace: {100 * mm['crest_error']:+.1f} / {100 * mm['crest_fit_error']:+.1f} / "
+              f"{100 * mm['celerity_error']:+.1f} %")
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=0.02)
@@ -218,17 +280,30 @@ def main():
                     help="second gauge for the celerity (below 2.0: upstream of gauge_WH, for short flumes)")
     ap.add_argument("--stroke", action="store_true",
                     help="the stroke law at H = 0.05: A = S with t0 = Goring's T and with the matched t0")
+    ap.add_argument("--t0-scale", nargs="+", type=float, default=None, metavar="F",
+                    help="with --stroke: run t0 = F x the matched t0 (flume.default_stroke) for each F "
+                         "instead of the two default strokes")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="further case keys, e.g. p_hat_weight=0 (the plain pressure gradient)")
     ap.add_argument("--tag", default=None)
     ap.add_argument("--reanalyse", metavar="JSON",
                     help="recompute the metrics and figures from the traces stored in JSON (no runs)")
+    ap.add_argument("--ensemble", nargs="+", metavar="JSON",
+                    help="read realisations of the same runs together: per-run scatter, the mean "
+                         "trace's readings, arrival times against theory (no runs)")
     ap.add_argument("--merge", nargs="+", metavar="JSON",
                     help="one Fig. 4 from several results files (e.g. BP and IP1 run apart), "
                          "written as fig4_<tag>.png (no runs)")
     args = ap.parse_args()
     if args.reanalyse:
         return reanalyse(args.reanalyse)
+    if args.ensemble:
+        out = ensemble(args.ensemble)
+        if args.tag:
+            os.makedirs(RESULTS, exist_ok=True)
+            with open(os.path.join(RESULTS, f"solitary_wave_ensemble_{args.tag}.json"), "w") as f:
+                json.dump(out, f, indent=1)
+        return None
     if args.merge:
         results = []
         for path in args.merge:
@@ -238,6 +313,7 @@ def main():
         return None
     import jax
     jax.config.update("jax_enable_x64", True)
+    from jaxmps.flume import default_stroke
     from jaxmps.wavemaker import solitary_constants
 
     extra = {}
@@ -266,13 +342,18 @@ def main():
         for model in args.models:
             for H in args.heights:
                 _, _, S, T = solitary_constants(H, 0.2, 9.81)
-                for t0 in (None, T):  # None: the case default (matched peak speed)
+                t0s = (None, T)  # None: the case default (matched peak speed)
+                if args.t0_scale:
+                    t0s = [f * default_stroke(H, 0.2, 9.81)[1] for f in args.t0_scale]
+                for t0 in t0s:
                     results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0,
                                        x_b=args.gauge_b, extra=extra))
                     save()
                     r = results[-1]
                     print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
-                          f"crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) tail {r['tail']:.4f}",
+                          f"crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) tail {r['tail']:.4f} | "
+                          f"volume gauge: crest {100 * r['vol_crest_error']:+.1f} % fitted "
+                          f"{100 * r['vol_crest_fit_error']:+.1f} % tail/H {r['vol_tail_over_H']:.2f}",
                           flush=True)
     else:
         for model in args.models:

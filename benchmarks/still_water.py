@@ -20,6 +20,11 @@ Each variant is ``model[:key=value,key=value]`` (case keys). Writes
 volume gauge at 2 m (max |eta| per 0.2 s of the 0.05 s average) and what that noise does to the
 crest and fitted-height readings of the five target heights (:func:`jaxmps.flume.noise_bias`,
 a piece every 10 ms from 1.2 s on).
+
+    python benchmarks/still_water.py --damp 60 --t-end 0.6 --variants ip1:grad_correction=1,p_art=0
+
+``--damp GAMMA`` multiplies every fluid velocity by exp(-GAMMA dt) after each step: an inertial
+instability slower than GAMMA / 2 then decays (see :func:`run_damped`).
 """
 from __future__ import annotations
 
@@ -93,6 +98,48 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
             "t": t.tolist(), "u_top_trace": u_top.tolist(), "u_bulk_trace": u_bulk.tolist()}
 
 
+def run_damped(spec: str, gamma: float, dx: float, dt: float, t_end: float) -> dict:
+    """The tank with every fluid velocity multiplied by exp(-gamma dt) after each step.
+
+    A test of the noise's nature: an inertial instability of growth rate s is turned into decay by
+    a damping gamma > 2 s (rate -gamma/2 + sqrt(gamma^2/4 + s^2)), an instability of the positions'
+    step-to-step map (the PND source acting on where particles are) is not. Stepped by
+    :func:`jaxmps.solver.step` in a scan of 50 steps (no probes, no run file). Returns the whole
+    fluid's rms and max speed every 50 steps and the e-folding rate of the rms from 0.2 s to t_end.
+    """
+    import jax.numpy as jnp
+
+    from jaxmps import solver
+
+    model, kw = parse_variant(spec)
+    case = jaxmps.make_case("standing_wave", model=model, **{"dx": dx, "dt": dt, "a": 0.0, **kw})
+    cfg, prm, mdl = case.cfg, case.params, case.model
+    fluid = np.asarray(case.state.kind) == Kind.FLUID
+    keep = float(np.exp(-gamma * float(prm.dt)))
+    f = jnp.asarray(fluid)[:, None]
+
+    @jax.jit
+    def fifty(s):
+        def body(s, _):
+            s = solver.step(s, prm, cfg, mdl)
+            return s.replace(velocity=jnp.where(f, s.velocity * keep, s.velocity)), None
+        return jax.lax.scan(body, s, None, length=50)[0]
+
+    s, t, rms, peak = case.state, [], [], []
+    for k in range(int(round(t_end / (50 * float(prm.dt))))):
+        s = fifty(s)
+        speed = np.linalg.norm(np.asarray(s.velocity)[fluid], axis=1)
+        t.append((k + 1) * 50 * float(prm.dt))
+        rms.append(float(np.sqrt(np.mean(speed ** 2))))
+        peak.append(float(speed.max()))
+    if int(s.status):
+        raise jaxmps.SimulationError(f"{spec} damped at {gamma:g}/s stopped: status {int(s.status)}")
+    t, rms = np.asarray(t), np.asarray(rms)
+    i0 = int(np.argmin(np.abs(t - 0.2)))
+    return {"variant": spec, "gamma": gamma, "t": t.tolist(), "rms": rms.tolist(), "max": peak,
+            "growth_per_s": float(np.log(rms[-1] / rms[i0]) / (t[-1] - t[i0]))}
+
+
 def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6) -> dict:
     """The flume with the paddle held: the 2 m volume gauge and its effect on wave readings."""
     model, kw = parse_variant(spec)
@@ -158,6 +205,9 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--t-end", type=float, default=2.0, help="simulated time, s")
     ap.add_argument("--tag", default="default")
+    ap.add_argument("--damp", type=float, default=None, metavar="GAMMA",
+                    help="damp every fluid velocity at GAMMA 1/s after each step (the tank; is the "
+                         "noise an inertial instability?)")
     ap.add_argument("--flume", type=float, default=None,
                     help="flume length, m: the solitary_wave flume with the paddle held instead of the tank")
     args = ap.parse_args(argv)
@@ -167,6 +217,17 @@ def main(argv=None) -> int:
             rows.append(run_flume(spec, args.flume, args.dx, args.dt))
             print(flume_markdown(rows[-1]), flush=True)
         _write(args, "still_water_flume", rows)
+        return 0
+    if args.damp is not None:
+        rows = []
+        for spec in args.variants:
+            rows.append(run_damped(spec, args.damp, args.dx, args.dt, args.t_end))
+            r = rows[-1]
+            print(f"{spec}, damped at {args.damp:g}/s: rms speed (mm/s) at "
+                  + ", ".join(f"{t:.2f} s {1e3 * u:.2f}" for t, u in zip(r["t"], r["rms"])
+                              if abs(t / 0.2 - round(t / 0.2)) < 1e-6)
+                  + f"; growth from 0.2 s {r['growth_per_s']:.1f} /s", flush=True)
+        _write(args, "still_water_damped", rows, gamma=args.damp, t_end=args.t_end)
         return 0
     rows = []
     for spec in args.variants:

@@ -1,0 +1,113 @@
+"""Linear stability of still water on the lattice: the step's leading eigenvalue and mode.
+
+    python benchmarks/lattice_stability.py
+    python benchmarks/lattice_stability.py --variants ip1:grad_correction=1,p_art=0 ip1:grad_correction=1,p_art=0,gz=-2.4525
+
+The ``standing_wave`` tank at rest (``a = 0``; 0.4 m wide, h = 0.2 m, dx 0.01, Δt 1e-3 s, float64,
+CG to 1e-12), first settled for 1 s with every fluid velocity damped at 1,000 /s
+(:func:`jaxmps.stability.settle`: the lattice's nearest fixed point), then the leading
+eigenvalue of the step's Jacobian by power iteration of ``jax.jvp`` (:func:`jaxmps.stability.
+leading_mode`, 1,000 iterations). A positive rate is growth from round-off at rest, the still
+water's noise before it saturates (``still_water.py``). Reported per variant
+(``model[:key=value,...]``): the rate (1/s), the settled state's fixed-point residual, where the
+mode lives (surface rows, wall columns), its horizontal share and the lattice correlations of its
+horizontal displacement (+1 along x and -1 along z: rows sliding against each other; -1 / -1: a
+checkerboard). Writes ``benchmarks/results/lattice_stability_<tag>.json`` and a figure of each
+mode to ``benchmarks/results/figures/``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import jaxmps  # noqa: E402
+from jaxmps import stability  # noqa: E402
+
+from _util import commit, parse_variant, write_json  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT = ["ip1:grad_correction=1,p_art=0", "ip1:grad_correction=1,p_art=10",
+           "ip1:grad_correction=1,p_art=0,p_hat_weight=0.5", "ip1:grad_correction=1,p_art=0,p_hat_weight=0",
+           "ip1:grad_correction=1,p_art=0,gz=-2.4525", "ip1", "ip2:grad_correction=1", "bp"]
+
+
+def one(spec: str, dx: float, dt: float, gamma: float, t_settle: float, n_iter: int) -> dict:
+    model, kw = parse_variant(spec)
+    case = jaxmps.make_case("standing_wave", model=model,
+                            **{"dx": dx, "dt": dt, "a": 0.0, "cg_tol": 1e-12, "cg_maxiter": 2000, **kw})
+    t0 = time.perf_counter()
+    s = stability.settle(case, gamma, t_settle)
+    mode = stability.leading_mode(case, s, n_iter)
+    shape = stability.mode_shape(mode, case.cfg.l0)
+    g = float(np.hypot(float(case.params.gx), float(case.params.gz)))
+    return {"variant": spec, "dx": dx, "dt": float(case.params.dt), "rate_per_s": mode["rate"],
+            "rate_over_sqrt_g_l0": mode["rate"] / np.sqrt(g / case.cfg.l0) if g > 0 else float("nan"),
+            "rate_spread_last_100": float(np.std(mode["rates"][-100:])),
+            "fixed_point_residual_m": mode["fixed_point_residual"], **shape,
+            "wall_s": time.perf_counter() - t0, "n_particles": case.n_particles,
+            "mode": {"x": mode["position"].tolist(), "dx": mode["dx"].tolist()}}
+
+
+def figure(r: dict, tag: str) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x, dx = np.asarray(r["mode"]["x"]), np.asarray(r["mode"]["dx"])
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.4))
+    for a, c, name in ((ax[0], dx[:, 0], "horizontal"), (ax[1], dx[:, 1], "vertical")):
+        m = np.abs(c).max() or 1.0
+        sc = a.scatter(x[:, 0], x[:, 1], c=c, s=10, cmap="RdBu", vmin=-m, vmax=m)
+        a.set_aspect("equal")
+        a.set_title(f"{name} displacement of the mode")
+        a.set_xlabel("x (m)")
+        fig.colorbar(sc, ax=a, shrink=0.8)
+    ax[0].set_ylabel("z (m)")
+    fig.suptitle(f"{r['variant']}, dx {r['dx']:g}: growth {r['rate_per_s']:.1f} /s", fontsize=9)
+    out = os.path.join(HERE, "results", "figures")
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, f"lattice_mode_{tag}_{r['variant'].replace(':', '_').replace(',', '_').replace('=', '')}.png")
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=DEFAULT)
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--gamma", type=float, default=1000.0, help="velocity damping of the settling, 1/s")
+    ap.add_argument("--settle", type=float, default=1.0, help="settling time, s")
+    ap.add_argument("--iters", type=int, default=1000, help="power iterations")
+    ap.add_argument("--tag", default="default")
+    args = ap.parse_args(argv)
+    rows = []
+    print("| variant | rate (1/s) | rate / sqrt(g/l0) | fixed-point residual (m) | surface rows | wall columns "
+          "| horizontal | corr x / z |\n|---|---|---|---|---|---|---|---|", flush=True)
+    for spec in args.variants:
+        r = one(spec, args.dx, args.dt, args.gamma, args.settle, args.iters)
+        r["figure"] = figure(r, args.tag)
+        rows.append(r)
+        print(f"| {spec} | {r['rate_per_s']:.1f} | {r['rate_over_sqrt_g_l0']:.2f} | "
+              f"{r['fixed_point_residual_m']:.1e} | {r['surface_rows']:.3f} | {r['wall_columns']:.3f} | "
+              f"{r['horizontal']:.2f} | {r['corr_x']:+.2f} / {r['corr_z']:+.2f} |", flush=True)
+    write_json(os.path.join(HERE, "results", f"lattice_stability_{args.tag}.json"), {
+        "benchmark": "lattice_stability", "commit": commit(), "jax": jax.__version__,
+        "device": str(jax.devices()[0]), "platform": platform.platform(), "dtype": "float64",
+        "dx": args.dx, "dt": args.dt, "gamma": args.gamma, "settle": args.settle, "iters": args.iters,
+        "runs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""Linear stability of the discrete step about a state at rest (forward-mode JAX).
+
+A differentiable step gives its own Jacobian: ``jax.jvp`` of :func:`jaxmps.solver.step` at a
+state x0 is the linear map J v of a perturbation v of the fluid's positions, velocities and PND
+history. Power iteration v <- J v / |J v| then finds the step's leading eigenvalue lambda and its
+mode: the perturbation that grows fastest about x0, at the rate ln|lambda| / dt (1/s), with no
+chaotic base trajectory to average over (the base stays at x0).
+
+x0 must be a fixed point of the step for the rate to mean growth about it; a lattice under gravity
+is one only to within its start-up, so :func:`settle` first damps every fluid velocity after each
+step, ``u <- u exp(-gamma dt)``, which moves the state to the nearest fixed point that damping can
+reach (a mode faster than ~gamma/2 stays unstable and keeps it moving: read
+``fixed_point_residual``). Used by ``benchmarks/lattice_stability.py``; the still-water noise it
+explains is in ``benchmarks/README.md``.
+
+Limits: the step is linearised where it is smooth. Switches (the free-surface flag, the clamp of
+negative pressure, the neighbourhood minimum's choice of neighbour, collisions, the neighbour
+table) are held at their state at x0, so the result is the stability of the smooth dynamics
+about x0. A disordered state near a switch has no meaningful linear rate (it shows as a very
+large one). Cases with prescribed wall motion are not autonomous and are refused.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import solver
+from .cases import Case
+from .state import Kind, ParticleState
+from .validation import ConfigError
+
+
+def _fluid(case: Case) -> jax.Array:
+    return jnp.asarray(np.asarray(case.state.kind) == Kind.FLUID)
+
+
+def settle(case: Case, gamma: float, t: float, state: ParticleState | None = None,
+           chunk: int = 100) -> ParticleState:
+    """``state`` (default: the case's) after ``t`` s of steps with every fluid velocity damped by
+    exp(-``gamma`` dt) after each step (gamma in 1/s), then the fluid velocities set to zero and
+    the PND history to the present (n^{k-1} = n^k): a state at rest.
+
+    Raises:
+      ConfigError: the case moves walls (a paddle), or a step set a status bit.
+    """
+    if case.cfg.motions:
+        raise ConfigError(f"case {case.name!r} moves walls: the step is not autonomous and has no "
+                          "state at rest to linearise about; use a case without a paddle")
+    cfg, prm, model = case.cfg, case.params, case.model
+    fluid = _fluid(case)[:, None]
+    keep = jnp.exp(-gamma * prm.dt)
+
+    @jax.jit
+    def run(s):
+        def body(s, _):
+            s = solver.step(s, prm, cfg, model)
+            return s.replace(velocity=jnp.where(fluid, s.velocity * keep, s.velocity)), None
+        return jax.lax.scan(body, s, None, length=chunk)[0]
+
+    s = case.state if state is None else state
+    for _ in range(int(round(t / (chunk * float(prm.dt))))):
+        s = run(s)
+    if int(s.status):
+        from .state import describe_status
+
+        causes = "; ".join(f"{cause} ({fix})" for cause, fix in describe_status(int(s.status)))
+        raise ConfigError(f"settling stopped: {causes}")
+    return s.replace(velocity=jnp.where(fluid, 0.0, s.velocity), pnd_prev=s.pnd)
+
+
+def leading_mode(case: Case, state: ParticleState, n_iter: int = 1000, seed: int = 0,
+                 time_scale: float = 0.05) -> dict:
+    """Leading eigenvalue and mode of the step's Jacobian at ``state``, by power iteration.
+
+    The perturbation is (dx, du, dn, dn_prev) on the fluid particles: positions (m), velocities
+    (m/s) and the PND history (IP1 reads n^k and n^{k-1}); walls and dummies are held. Its norm is
+    sqrt(sum |dx|^2 + (time_scale)^2 sum |du|^2) / l0, the PND parts follow (they are functions
+    of the positions after one step). Starts from random fluid displacements (``seed``).
+
+    Returns:
+      dict with ``rate`` (1/s, ln|lambda| / dt averaged over the last 100 iterations),
+      ``rates`` (n_iter,) per-iteration ln(|J v| / |v|) / dt, ``position`` (F, 2) m of the fluid
+      particles at ``state``, ``dx`` (F, 2) and ``du`` (F, 2) the normalised mode,
+      ``fixed_point_residual`` (m: max |x(t + dt) - x(t)| over fluid, how far ``state`` is from
+      a fixed point; ~ 1e-7 m or less for a meaningful rate at dx 0.01).
+    """
+    cfg, prm, model = case.cfg, case.params, case.model
+    f = _fluid(case)
+    fluid = f[:, None]
+    l0, dt = cfg.l0, float(prm.dt)
+    x0, u0, n0, m0 = state.position, state.velocity, state.pnd, state.pnd_prev
+
+    def F(x, u, n, m):
+        t = solver.step(state.replace(position=x, velocity=u, pnd=n, pnd_prev=m), prm, cfg, model)
+        return t.position, t.velocity, t.pnd, t.pnd_prev
+
+    def norm(v):
+        return jnp.sqrt(jnp.sum(jnp.where(fluid, v[0], 0.0) ** 2)
+                        + time_scale**2 * jnp.sum(jnp.where(fluid, v[1], 0.0) ** 2)) / l0
+
+    @jax.jit
+    def power(v):
+        w = jax.jvp(F, (x0, u0, n0, m0), v)[1]
+        w = (jnp.where(fluid, w[0], 0.0), jnp.where(fluid, w[1], 0.0),
+             jnp.where(f, w[2], 0.0), jnp.where(f, w[3], 0.0))
+        nw = norm(w)
+        return tuple(a / nw for a in w), jnp.log(nw)
+
+    residual = float(jnp.max(jnp.where(fluid, jnp.abs(jax.jit(F)(x0, u0, n0, m0)[0] - x0), 0.0)))
+    rng = np.random.default_rng(seed)
+    v = (jnp.where(fluid, jnp.asarray(rng.standard_normal(x0.shape), x0.dtype), 0.0),
+         jnp.zeros_like(u0), jnp.zeros_like(n0), jnp.zeros_like(m0))
+    v = tuple(a / norm(v) for a in v)
+    logs = np.empty(n_iter)
+    for k in range(n_iter):
+        v, lg = power(v)
+        logs[k] = float(lg)
+    fm = np.asarray(f)
+    rates = logs / dt
+    return {"rate": float(np.mean(rates[-min(100, n_iter):])), "rates": rates,
+            "position": np.asarray(x0)[fm], "dx": np.asarray(v[0])[fm], "du": np.asarray(v[1])[fm],
+            "fixed_point_residual": residual}
+
+
+def mode_shape(mode: dict, l0: float) -> dict[str, float]:
+    """Where a :func:`leading_mode` lives and what it looks like, from its displacement.
+
+    Returns:
+      dict: ``surface_rows`` (share of the mode's norm in the three rows under the highest
+      particle), ``wall_columns`` (the two columns beside each side wall), ``horizontal`` (share
+      of |dx|^2 in x), ``corr_x`` / ``corr_z`` (correlation of the horizontal displacement with the
+      next particle along x / along z on the lattice: +1 / -1 is rows sliding against each other,
+      -1 / -1 a checkerboard).
+    """
+    x, dx, du = mode["position"], mode["dx"], mode["du"]
+    amp = np.sum(dx**2, axis=1)
+    col = np.round((x[:, 0] - x[:, 0].min()) / l0).astype(int)
+    row = np.round((x[:, 1] - x[:, 1].min()) / l0).astype(int)
+    top = row > row.max() - 3
+    walls = (col <= 1) | (col >= col.max() - 1)
+    grid = np.full((col.max() + 1, row.max() + 1), np.nan)
+    grid[col, row] = dx[:, 0]
+
+    def corr(a, b):
+        ok = ~np.isnan(a) & ~np.isnan(b)
+        return float(np.corrcoef(a[ok], b[ok])[0, 1]) if ok.sum() > 2 else float("nan")
+
+    return {"surface_rows": float(amp[top].sum() / amp.sum()),
+            "wall_columns": float(amp[walls].sum() / amp.sum()),
+            "horizontal": float(np.sum(dx[:, 0] ** 2) / np.sum(dx**2)),
+            "corr_x": corr(grid[1:, :], grid[:-1, :]), "corr_z": corr(grid[:, 1:], grid[:, :-1])}

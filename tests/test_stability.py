@@ -67,6 +67,17 @@ def test_still_water_lattice_buckles_rows_sliding(tank):
     assert shape["wall_columns"] < 0.2  # not a wall effect
 
 
+def test_without_gravity_the_lattice_has_no_growing_mode(tank):
+    """The control: with g = 0 the lattice at rest carries no pressure and no force, and the
+    analysis finds no growing mode (it reads 0.0 /s here), where the same tank with gravity
+    reads 16 /s."""
+    case, _ = tank
+    flat = jaxmps.make_case("standing_wave", **{**KEYS, "gz": 0.0})
+    mode = stability.leading_mode(flat, stability.settle(flat, 1000.0, 0.1), n_iter=500)
+    assert mode["fixed_point_residual"] == 0.0
+    assert abs(mode["rate"]) < 0.25 * np.sqrt(9.81 / case.cfg.l0)
+
+
 def test_settle_refuses_a_paddle_case():
     case = jaxmps.make_case("solitary_wave", dx=0.04, dtype=jnp.float64)
     with pytest.raises(jaxmps.ConfigError, match="moves walls"):

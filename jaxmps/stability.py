@@ -21,6 +21,8 @@ large one). Cases with prescribed wall motion are not autonomous and are refused
 """
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,6 +37,50 @@ def _fluid(case: Case) -> jax.Array:
     return jnp.asarray(np.asarray(case.state.kind) == Kind.FLUID)
 
 
+@functools.lru_cache(maxsize=16)
+def _settle_chunk(cfg, model, chunk: int):
+    """Jitted ``run(state, params, keep, fluid)``: ``chunk`` damped steps (one compile per
+    configuration; parameters, damping and masks are traced)."""
+
+    @jax.jit
+    def run(s, prm, keep, fluid):
+        def body(s, _):
+            s = solver.step(s, prm, cfg, model)
+            return s.replace(velocity=jnp.where(fluid, s.velocity * keep, s.velocity)), None
+        return jax.lax.scan(body, s, None, length=chunk)[0]
+
+    return run
+
+
+@functools.lru_cache(maxsize=16)
+def _power_step(cfg, model):
+    """Jitted ``power(state, params, v, fluid, time_scale) -> (J v / |J v|, ln |J v|)`` and
+    ``step(state, params) -> positions`` (one compile per configuration)."""
+
+    def F(state, prm, x, u, n, m):
+        t = solver.step(state.replace(position=x, velocity=u, pnd=n, pnd_prev=m), prm, cfg, model)
+        return t.position, t.velocity, t.pnd, t.pnd_prev
+
+    def norm(v, fluid, time_scale):
+        return jnp.sqrt(jnp.sum(jnp.where(fluid[:, None], v[0], 0.0) ** 2)
+                        + time_scale**2 * jnp.sum(jnp.where(fluid[:, None], v[1], 0.0) ** 2)) / cfg.l0
+
+    @jax.jit
+    def power(state, prm, v, fluid, time_scale):
+        x0 = (state.position, state.velocity, state.pnd, state.pnd_prev)
+        w = jax.jvp(lambda *a: F(state, prm, *a), x0, v)[1]
+        w = (jnp.where(fluid[:, None], w[0], 0.0), jnp.where(fluid[:, None], w[1], 0.0),
+             jnp.where(fluid, w[2], 0.0), jnp.where(fluid, w[3], 0.0))
+        nw = norm(w, fluid, time_scale)
+        return tuple(a / nw for a in w), jnp.log(nw)
+
+    @jax.jit
+    def step(state, prm):
+        return F(state, prm, state.position, state.velocity, state.pnd, state.pnd_prev)[0]
+
+    return power, step, norm
+
+
 def settle(case: Case, gamma: float, t: float, state: ParticleState | None = None,
            chunk: int = 100) -> ParticleState:
     """``state`` (default: the case's) after ``t`` s of steps with every fluid velocity damped by
@@ -47,20 +93,12 @@ def settle(case: Case, gamma: float, t: float, state: ParticleState | None = Non
     if case.cfg.motions:
         raise ConfigError(f"case {case.name!r} moves walls: the step is not autonomous and has no "
                           "state at rest to linearise about; use a case without a paddle")
-    cfg, prm, model = case.cfg, case.params, case.model
+    run = _settle_chunk(case.cfg, case.model, chunk)
     fluid = _fluid(case)[:, None]
-    keep = jnp.exp(-gamma * prm.dt)
-
-    @jax.jit
-    def run(s):
-        def body(s, _):
-            s = solver.step(s, prm, cfg, model)
-            return s.replace(velocity=jnp.where(fluid, s.velocity * keep, s.velocity)), None
-        return jax.lax.scan(body, s, None, length=chunk)[0]
-
+    keep = jnp.exp(-gamma * case.params.dt)
     s = case.state if state is None else state
-    for _ in range(int(round(t / (chunk * float(prm.dt))))):
-        s = run(s)
+    for _ in range(int(round(t / (chunk * float(case.params.dt))))):
+        s = run(s, case.params, keep, fluid)
     if int(s.status):
         from .state import describe_status
 
@@ -85,36 +123,19 @@ def leading_mode(case: Case, state: ParticleState, n_iter: int = 1000, seed: int
       ``fixed_point_residual`` (m: max |x(t + dt) - x(t)| over fluid, how far ``state`` is from
       a fixed point; ~ 1e-7 m or less for a meaningful rate at dx 0.01).
     """
-    cfg, prm, model = case.cfg, case.params, case.model
+    power, step, norm = _power_step(case.cfg, case.model)
     f = _fluid(case)
     fluid = f[:, None]
-    l0, dt = cfg.l0, float(prm.dt)
-    x0, u0, n0, m0 = state.position, state.velocity, state.pnd, state.pnd_prev
-
-    def F(x, u, n, m):
-        t = solver.step(state.replace(position=x, velocity=u, pnd=n, pnd_prev=m), prm, cfg, model)
-        return t.position, t.velocity, t.pnd, t.pnd_prev
-
-    def norm(v):
-        return jnp.sqrt(jnp.sum(jnp.where(fluid, v[0], 0.0) ** 2)
-                        + time_scale**2 * jnp.sum(jnp.where(fluid, v[1], 0.0) ** 2)) / l0
-
-    @jax.jit
-    def power(v):
-        w = jax.jvp(F, (x0, u0, n0, m0), v)[1]
-        w = (jnp.where(fluid, w[0], 0.0), jnp.where(fluid, w[1], 0.0),
-             jnp.where(f, w[2], 0.0), jnp.where(f, w[3], 0.0))
-        nw = norm(w)
-        return tuple(a / nw for a in w), jnp.log(nw)
-
-    residual = float(jnp.max(jnp.where(fluid, jnp.abs(jax.jit(F)(x0, u0, n0, m0)[0] - x0), 0.0)))
+    dt = float(case.params.dt)
+    x0 = state.position
+    residual = float(jnp.max(jnp.where(fluid, jnp.abs(step(state, case.params) - x0), 0.0)))
     rng = np.random.default_rng(seed)
     v = (jnp.where(fluid, jnp.asarray(rng.standard_normal(x0.shape), x0.dtype), 0.0),
-         jnp.zeros_like(u0), jnp.zeros_like(n0), jnp.zeros_like(m0))
-    v = tuple(a / norm(v) for a in v)
+         jnp.zeros_like(state.velocity), jnp.zeros_like(state.pnd), jnp.zeros_like(state.pnd_prev))
+    v = tuple(a / norm(v, f, time_scale) for a in v)
     logs = np.empty(n_iter)
     for k in range(n_iter):
-        v, lg = power(v)
+        v, lg = power(state, case.params, v, f, time_scale)
         logs[k] = float(lg)
     fm = np.asarray(f)
     rates = logs / dt

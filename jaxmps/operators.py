@@ -51,16 +51,27 @@ class Pairs:
         return jnp.stack(self.rc, axis=-1)
 
 
-def gather(values: jax.Array, idx: jax.Array, fill=0) -> jax.Array:
+def gather(values: jax.Array, idx: jax.Array, fill=0, masked: bool = False) -> jax.Array:
     """values[idx] with padding index N mapped to ``fill``; (N,) or (N, c) -> (N, K) or (N, K, c).
+
+    ``masked=True``: the caller zeroes every padding slot afterwards (a weight, offset or
+    coefficient that is 0 there, or a ``where`` on the slot's validity), so the slot may read any
+    finite value: the index is clamped instead (padding reads values[N - 1]), which saves XLA's
+    bounds test and select per entry (the PPE matvec at N = 4428, K = 36: 238 -> 178 us, bitwise
+    the same result). A NaN or inf in values[N - 1] then spreads to padded slots: it is caught
+    as a non-finite state either way.
 
     Vector fields are gathered one component at a time: XLA's CPU gather of short rows is
     several times slower than c scalar gathers (measured: 5.7 ms vs 0.7 ms for (4428, 144, 2)).
     """
+    def one(v):
+        if masked:
+            return jnp.take(v, idx, axis=0, mode="clip")
+        return jnp.take(v, idx, axis=0, mode="fill", fill_value=fill)
+
     if values.ndim == 2:
-        return jnp.stack([jnp.take(values[:, c], idx, mode="fill", fill_value=fill)
-                          for c in range(values.shape[1])], axis=-1)
-    return jnp.take(values, idx, axis=0, mode="fill", fill_value=fill)
+        return jnp.stack([one(values[:, c]) for c in range(values.shape[1])], axis=-1)
+    return one(values)
 
 
 def make_pairs(position: jax.Array, nbr: NeighborList, active: jax.Array,
@@ -71,7 +82,7 @@ def make_pairs(position: jax.Array, nbr: NeighborList, active: jax.Array,
     (it does not depend on positions), to skip its gather."""
     if valid is None:
         valid = (nbr.idx < position.shape[0]) & gather(active, nbr.idx, False) & active[:, None]
-    rc = tuple(jnp.where(valid, gather(position[:, c], nbr.idx) - position[:, c:c + 1], 0.0)
+    rc = tuple(jnp.where(valid, gather(position[:, c], nbr.idx, masked=True) - position[:, c:c + 1], 0.0)
                for c in range(position.shape[1]))
     r2 = sum(d * d for d in rc)
     # Coincident particles would make w singular; keep r > 0 (the collision model separates them).
@@ -125,7 +136,7 @@ def gradient(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float,
         passes the neighbourhood minimum p_hat (Koshizuka et al. 1998) so every term repels.
     """
     phi_i = phi if phi_i is None else phi_i
-    diff = gather(phi, pairs.idx) - phi_i[:, None]
+    diff = gather(phi, pairs.idx, masked=True) - phi_i[:, None]  # w = 0 in padding
     return (dim / n0) * pair_sum(diff * w / pairs.r**2, pairs)
 
 
@@ -165,8 +176,8 @@ def laplacian(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float, lam: float,
     """
     a = 2 * dim / (lam * n0)
     if phi.ndim == 1:
-        return a * jnp.sum((gather(phi, pairs.idx) - phi[:, None]) * w, axis=1)
-    return a * jnp.stack([jnp.sum((gather(phi[:, c], pairs.idx) - phi[:, c:c + 1]) * w, axis=1)
+        return a * jnp.sum((gather(phi, pairs.idx, masked=True) - phi[:, None]) * w, axis=1)
+    return a * jnp.stack([jnp.sum((gather(phi[:, c], pairs.idx, masked=True) - phi[:, c:c + 1]) * w, axis=1)
                           for c in range(phi.shape[1])], axis=1)
 
 
@@ -178,5 +189,5 @@ def divergence(pairs: Pairs, w: jax.Array, u: jax.Array, n0: float, dim: int = 2
 
 def neighbour_min(w: jax.Array, idx: jax.Array, phi: jax.Array) -> jax.Array:
     """(N,) min(phi_i, min over neighbours with w > 0 of phi_j)."""
-    pj = jnp.where(w > 0, gather(phi, idx), jnp.inf)
+    pj = jnp.where(w > 0, gather(phi, idx, masked=True), jnp.inf)
     return jnp.minimum(phi, jnp.min(pj, axis=1))

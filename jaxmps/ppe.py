@@ -56,7 +56,7 @@ class PPESystem:
         one CPU core, N = 4428, K = 36: 112-132 us against 186-227 us per product)."""
         acc = self.diag * p
         for k in range(self.idx.shape[1]):  # static K: unrolled
-            acc = acc - self.offdiag[:, k] * gather(p, self.idx[:, k])
+            acc = acc - self.offdiag[:, k] * gather(p, self.idx[:, k], masked=True)  # 0 in padding
         return acc
 
 

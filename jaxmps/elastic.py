@@ -257,8 +257,8 @@ def _kinematics(x, sd: SolidState):
     Written component by component: XLA's CPU code for batches of 2 x 2 products is several
     times slower than the plain element-wise form (measured 0.8 ms -> see benchmarks)."""
     valid = sd.nbr < x.shape[0]
-    rx = jnp.where(valid, ops.gather(x[:, 0], sd.nbr) - x[:, 0:1], 0.0)
-    rz = jnp.where(valid, ops.gather(x[:, 1], sd.nbr) - x[:, 1:2], 0.0)
+    rx = jnp.where(valid, ops.gather(x[:, 0], sd.nbr, masked=True) - x[:, 0:1], 0.0)
+    rz = jnp.where(valid, ops.gather(x[:, 1], sd.nbr, masked=True) - x[:, 1:2], 0.0)
     ax, az = sd.r0[..., 0], sd.r0[..., 1]
     m00, m01 = jnp.sum(sd.w0 * rx * ax, 1), jnp.sum(sd.w0 * rx * az, 1)
     m10, m11 = jnp.sum(sd.w0 * rz * ax, 1), jnp.sum(sd.w0 * rz * az, 1)

@@ -107,7 +107,7 @@ class PressureModel(Strategy):
         neighbourhood). Fluid-structure coupling (:mod:`jaxmps.elastic`) exchanges the pair part,
         so the structure receives exactly what the fluid receives from it, with the sign
         flipped; on a lattice a uniform p gives exactly p per unit face."""
-        return p[:, None] + ops.gather(p, ctx.pairs.idx)
+        return p[:, None] + ops.gather(p, ctx.pairs.idx, masked=True)  # callers weight by w
 
 
 class BP(PressureModel):
@@ -162,7 +162,7 @@ class IP1(PressureModel):
     def _artificial_pair(self, ctx: StepContext) -> jax.Array:
         dense = jax.lax.stop_gradient(ctx.n_star) >= ctx.prm.p_art_cutoff * ctx.cfg.n0_pnd
         pa = jnp.where(dense & ctx.member, ctx.prm.p_art, 0.0)
-        return pa[:, None] + ops.gather(pa, ctx.pairs.idx)
+        return pa[:, None] + ops.gather(pa, ctx.pairs.idx, masked=True)  # weighted by w_grad
 
     def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         base = super().pressure_gradient(ctx, p)

@@ -76,7 +76,7 @@ def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restit
     close = pairs.valid & (pairs.r < r_c)
     # q = (u_i - u_j) . r_ij = v_n r, and the impulse share * v_n along e = r_ij / r is
     # (share q / r^2) r_ij: one division per pair instead of one per component (~1 ms at dx 0.01)
-    q = sum((velocity[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx)) * d
+    q = sum((velocity[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx, masked=True)) * d  # d = 0 in padding
             for c, d in enumerate(pairs.rc))
     share = jnp.where(is_fluid_j, 0.5, 1.0) * (1.0 + restitution)  # reduced mass / m_i
     coef = jnp.where(close & (q > 0), share * q / (pairs.r * pairs.r), 0.0)

@@ -210,7 +210,8 @@ def reanalyse(path):
 def ensemble(paths, gauge="vol"):
     """Several realisations of the same runs (e.g. Δt 0.99e-3 / 1e-3 / 1.01e-3 s), read together.
 
-    For each (model, H) found in more than one file: every run's crest / fitted / celerity, their
+    For each run setting (model, law, H, dx, flume, gauge, θ, stroke, the files' ``--set`` keys)
+    found in more than one file: every run's crest / fitted / celerity, their
     mean and sample standard deviation, and the same readings of the mean trace (each run's gauge
     records interpolated onto a common 5 ms grid and averaged: the still-water noise, chaotic and
     uncorrelated between realisations, falls as 1/sqrt(runs), the wave does not). Also the
@@ -224,12 +225,16 @@ def ensemble(paths, gauge="vol"):
     groups = {}
     for path in paths:
         with open(path) as f:
-            for r in json.load(f)["results"]:
-                groups.setdefault((r["model"], r["law"], r["H"], r["dx"], r["flume_length"],
-                                   r.get("x_b", 3.0)), []).append((os.path.basename(path), r))
+            data = json.load(f)
+        extra = tuple(sorted(data.get("meta", {}).get("set", {}).items()))  # the --set keys
+        for r in data["results"]:
+            key = (r["model"], r["law"], r["H"], r["dx"], r["flume_length"], r.get("x_b", 3.0),
+                   r.get("p_hat_weight"), round(r.get("stroke_A", 0.0), 9),
+                   round(r.get("stroke_t0", 0.0), 9), extra)
+            groups.setdefault(key, []).append((os.path.basename(path), r))
     out = []
-    for (model, law, H, dx, flume, x_b), runs in sorted(groups.items()):
-        if len(runs) < 2:
+    for (model, law, H, dx, flume, x_b, *_), runs in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        if len({name for name, _ in runs}) < 2:  # realisations come from different files
             continue
         h = runs[0][1]["h"]
         t_end = min(r["trace"]["t"][-1] for _, r in runs)
@@ -239,10 +244,11 @@ def ensemble(paths, gauge="vol"):
             t = np.asarray(r["trace"]["t"])
             a, b = (np.interp(grid, t, np.asarray(r["trace"][k])) for k in keys)
             m = _gauge_metrics(grid, a, b, x_b, H, h, flume)
-            lag = []
+            lag = []  # against Goring's analytic crest time (nan for the other laws)
             for e, x in ((a, 2.0), (b, x_b)):
                 peak = grid[int(np.argmax(fl.smooth(grid, e, 0.05)))]
-                lag.append(fl.fit_height(grid, e, H, h, peak)["time"] - fl.crest_time(x, H, h))
+                lag.append(fl.fit_height(grid, e, H, h, peak)["time"] - fl.crest_time(x, H, h)
+                           if law == "goring" else float("nan"))
             rows.append({"file": name, "dt": r["dt"], "crest_error": m["crest_error"],
                          "fit_error": m["crest_fit_error"], "celerity_error": m["celerity_error"],
                          "lag_a_ms": 1e3 * lag[0], "lag_b_ms": 1e3 * lag[1]})
@@ -297,6 +303,8 @@ def main():
     args = ap.parse_args()
     if args.reanalyse:
         return reanalyse(args.reanalyse)
+    if args.t0_scale and not args.stroke:
+        ap.error("--t0-scale needs --stroke")
     if args.ensemble:
         out = ensemble(args.ensemble)
         if args.tag:

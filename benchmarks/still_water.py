@@ -23,8 +23,9 @@ a piece every 10 ms from 1.2 s on).
 
     python benchmarks/still_water.py --damp 60 --t-end 0.6 --variants ip1:grad_correction=1,p_art=0
 
-``--damp GAMMA`` multiplies every fluid velocity by exp(-GAMMA dt) after each step: an inertial
-instability slower than GAMMA / 2 then decays (see :func:`run_damped`).
+``--damp GAMMA`` multiplies every fluid velocity by exp(-GAMMA dt) after each step: a mode
+x'' = s^2 x then grows at -GAMMA/2 + sqrt(GAMMA^2/4 + s^2), slower but still growing, so the damped
+rate measures s (see :func:`run_damped`).
 """
 from __future__ import annotations
 
@@ -101,9 +102,9 @@ def run_variant(spec: str, dx: float, dt: float, t_end: float) -> dict:
 def run_damped(spec: str, gamma: float, dx: float, dt: float, t_end: float) -> dict:
     """The tank with every fluid velocity multiplied by exp(-gamma dt) after each step.
 
-    A test of the noise's nature: an inertial instability of growth rate s is turned into decay by
-    a damping gamma > 2 s (rate -gamma/2 + sqrt(gamma^2/4 + s^2)), an instability of the positions'
-    step-to-step map (the PND source acting on where particles are) is not. Stepped by
+    A test of the noise's nature: velocity damping slows an inertial mode x'' = s^2 x to the rate
+    -gamma/2 + sqrt(gamma^2/4 + s^2) (~ s^2/gamma for gamma >> s), so the damped rate gives s; an
+    instability of the positions' step-to-step map would not slow at all. Stepped by
     :func:`jaxmps.solver.step` in a scan of 50 steps (no probes, no run file). Returns the whole
     fluid's rms and max speed every 50 steps and the e-folding rate of the rms from 0.2 s to t_end.
     """

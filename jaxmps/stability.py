@@ -8,9 +8,9 @@ chaotic base trajectory to average over (the base stays at x0).
 
 x0 must be a fixed point of the step for the rate to mean growth about it; a lattice under gravity
 is one only to within its start-up, so :func:`settle` first damps every fluid velocity after each
-step, ``u <- u exp(-gamma dt)``, which moves the state to the nearest fixed point that damping can
-reach (a mode faster than ~gamma/2 stays unstable and keeps it moving: read
-``fixed_point_residual``). Used by ``benchmarks/lattice_stability.py``; the still-water noise it
+step, ``u <- u exp(-gamma dt)``. Damping does not stabilise a mode x'' = s^2 x (it then grows at
+-gamma/2 + sqrt(gamma^2/4 + s^2), ~ s^2/gamma for gamma >> s); it slows it enough that the
+start-up decays and the state comes to rest near the fixed point (read ``fixed_point_residual``). Used by ``benchmarks/lattice_stability.py``; the still-water noise it
 explains is in ``benchmarks/README.md``.
 
 Limits: the step is linearised where it is smooth. Switches (the free-surface flag, the clamp of
@@ -22,6 +22,7 @@ large one). Cases with prescribed wall motion are not autonomous and are refused
 from __future__ import annotations
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -54,8 +55,9 @@ def _settle_chunk(cfg, model, chunk: int):
 
 @functools.lru_cache(maxsize=16)
 def _power_step(cfg, model):
-    """Jitted ``power(state, params, v, fluid, time_scale) -> (J v / |J v|, ln |J v|)`` and
-    ``step(state, params) -> positions`` (one compile per configuration)."""
+    """Jitted ``power(state, params, v, fluid, time_scale) -> (J v / |J v|, ln |J v|)``,
+    ``step(state, params) -> positions`` and the perturbation's ``norm(v, fluid, time_scale)``
+    (one compile per configuration)."""
 
     def F(state, prm, x, u, n, m):
         t = solver.step(state.replace(position=x, velocity=u, pnd=n, pnd_prev=m), prm, cfg, model)
@@ -69,8 +71,9 @@ def _power_step(cfg, model):
     def power(state, prm, v, fluid, time_scale):
         x0 = (state.position, state.velocity, state.pnd, state.pnd_prev)
         w = jax.jvp(lambda *a: F(state, prm, *a), x0, v)[1]
-        w = (jnp.where(fluid[:, None], w[0], 0.0), jnp.where(fluid[:, None], w[1], 0.0),
-             jnp.where(fluid, w[2], 0.0), jnp.where(fluid, w[3], 0.0))
+        # walls do not move (their x, u tangents are 0), but their PND follows the fluid and
+        # enters the PPE source of wall rows: the PND tangents are kept for every particle
+        w = (jnp.where(fluid[:, None], w[0], 0.0), jnp.where(fluid[:, None], w[1], 0.0), w[2], w[3])
         nw = norm(w, fluid, time_scale)
         return tuple(a / nw for a in w), jnp.log(nw)
 
@@ -97,8 +100,8 @@ def settle(case: Case, gamma: float, t: float, state: ParticleState | None = Non
     fluid = _fluid(case)[:, None]
     keep = jnp.exp(-gamma * case.params.dt)
     s = case.state if state is None else state
-    for _ in range(int(round(t / (chunk * float(case.params.dt))))):
-        s = run(s, case.params, keep, fluid)
+    for _ in range(max(1, int(math.ceil(t / (chunk * float(case.params.dt)) - 1e-9)))):
+        s = run(s, case.params, keep, fluid)  # t rounded up to whole chunks of ``chunk`` steps
     if int(s.status):
         from .state import describe_status
 
@@ -111,17 +114,21 @@ def leading_mode(case: Case, state: ParticleState, n_iter: int = 1000, seed: int
                  time_scale: float = 0.05) -> dict:
     """Leading eigenvalue and mode of the step's Jacobian at ``state``, by power iteration.
 
-    The perturbation is (dx, du, dn, dn_prev) on the fluid particles: positions (m), velocities
-    (m/s) and the PND history (IP1 reads n^k and n^{k-1}); walls and dummies are held. Its norm is
-    sqrt(sum |dx|^2 + (time_scale)^2 sum |du|^2) / l0, the PND parts follow (they are functions
-    of the positions after one step). Starts from random fluid displacements (``seed``).
+    The perturbation is (dx, du) on the fluid particles, positions (m) and velocities (m/s), and
+    (dn, dn_prev) the PND history of every particle (IP1 reads n^k and n^{k-1}, also on wall
+    rows, whose PND follows the fluid); wall and dummy positions are held. Its norm is
+    sqrt(sum |dx|^2 + (time_scale)^2 sum |du|^2) / l0; the PND parts follow (functions of the
+    positions after one step). Starts from random fluid displacements (``seed``). The rate is
+    the leading eigenvalue's if that eigenvalue is real; for a complex pair it is their common
+    growth rate and ``dx``, ``du`` are a mix of the two.
 
     Returns:
       dict with ``rate`` (1/s, ln|lambda| / dt averaged over the last 100 iterations),
       ``rates`` (n_iter,) per-iteration ln(|J v| / |v|) / dt, ``position`` (F, 2) m of the fluid
       particles at ``state``, ``dx`` (F, 2) and ``du`` (F, 2) the normalised mode,
       ``fixed_point_residual`` (m: max |x(t + dt) - x(t)| over fluid, how far ``state`` is from
-      a fixed point; ~ 1e-7 m or less for a meaningful rate at dx 0.01).
+      a fixed point; the settled lattice reads 4e-7 m at dx 0.01, against dt^2 g = 1e-5 m of free
+      fall per step).
     """
     power, step, norm = _power_step(case.cfg, case.model)
     f = _fluid(case)
@@ -148,8 +155,8 @@ def mode_shape(mode: dict, l0: float) -> dict[str, float]:
     """Where a :func:`leading_mode` lives and what it looks like, from its displacement.
 
     Returns:
-      dict: ``surface_rows`` (share of the mode's norm in the three rows under the highest
-      particle), ``wall_columns`` (the two columns beside each side wall), ``horizontal`` (share
+      dict: ``surface_rows`` (share of the mode's |dx|^2 in the three rows under the highest
+      particle), ``wall_columns`` (the same in the two columns beside each side wall), ``horizontal`` (share
       of |dx|^2 in x), ``corr_x`` / ``corr_z`` (correlation of the horizontal displacement with the
       next particle along x / along z on the lattice: +1 / -1 is rows sliding against each other,
       -1 / -1 a checkerboard).

@@ -24,58 +24,71 @@ def tank():
 def test_settled_tank_is_a_fixed_point_at_rest(tank):
     case, s = tank
     fluid = np.asarray(case.state.kind) == Kind.FLUID
-    assert np.all(np.asarray(s.velocity)[fluid] == 0.0)
     after = jax.jit(lambda st: solver.step(st, case.params, case.cfg, case.model))(s)
-    # one step from rest moves a fluid particle by ~1e-5 of a spacing (6e-7 m here), against
+    # one step from rest moves a fluid particle by 3e-5 of a spacing (6e-7 m here), against
     # dt^2 g = 1e-5 m for a free fall: the pressure holds the settled fluid up
     moved = float(np.max(np.abs(np.asarray(after.position - s.position)[fluid])))
     assert moved < 1e-4 * case.cfg.l0
 
 
-def test_step_jvp_matches_central_differences(tank):
-    """J v from jax.jvp of one step equals (F(x + e v) - F(x - e v)) / 2e for a smooth
-    perturbation of the fluid positions: the linearisation the power iteration uses is the
-    step's own (relative difference well under 1e-4)."""
+def test_power_map_matches_central_differences(tank):
+    """The map the power iteration applies, jax.jvp of the step in (x, u, n^k, n^{k-1}), against
+    (F(s + e v) - F(s - e v)) / 2e for a smooth perturbation of the fluid positions and
+    velocities, in all four outputs, the PND of the wall particles included (relative difference
+    well under 1e-4 in each): the linearisation is the step's own."""
     case, s = tank
-    fluid = jnp.asarray(np.asarray(case.state.kind) == Kind.FLUID)[:, None]
+    f = np.asarray(case.state.kind) == Kind.FLUID
+    fluid = jnp.asarray(f)[:, None]
     x = s.position
-    v = jnp.where(fluid, jnp.stack([jnp.sin(7.0 * x[:, 1]), jnp.cos(5.0 * x[:, 0])], axis=1), 0.0)
+    dx = jnp.where(fluid, jnp.stack([jnp.sin(7.0 * x[:, 1]), jnp.cos(5.0 * x[:, 0])], axis=1), 0.0)
+    du = jnp.where(fluid, jnp.stack([jnp.cos(3.0 * x[:, 1]), jnp.sin(4.0 * x[:, 0])], axis=1), 0.0)
 
     @jax.jit
-    def F(pos):
-        return solver.step(s.replace(position=pos), case.params, case.cfg, case.model).position
+    def F(pos, vel):
+        t = solver.step(s.replace(position=pos, velocity=vel), case.params, case.cfg, case.model)
+        return t.position, t.velocity, t.pnd, t.pnd_prev
 
-    jv = jax.jit(lambda: jax.jvp(F, (x,), (v,))[1])()
-    eps = 1e-7  # m: small enough to keep every switch (surface flag, p_hat's neighbour) in place
-    fd = (F(x + eps * v) - F(x - eps * v)) / (2 * eps)
-    jv, fd = np.asarray(jv)[np.asarray(fluid[:, 0])], np.asarray(fd)[np.asarray(fluid[:, 0])]
-    assert np.linalg.norm(jv - fd) < 1e-4 * np.linalg.norm(jv)
-    assert np.linalg.norm(jv) > 0.5 * np.linalg.norm(np.asarray(v)[np.asarray(fluid[:, 0])])
+    jv = jax.jit(lambda: jax.jvp(F, (x, s.velocity), (dx, du))[1])()
+    eps = 1e-7  # m and m/s: small enough to keep every switch (surface flag, p_hat's neighbour)
+    plus, minus = F(x + eps * dx, s.velocity + eps * du), F(x - eps * dx, s.velocity - eps * du)
+    for name, a, p, m in zip(("position", "velocity", "pnd", "pnd_prev"), jv, plus, minus):
+        fd = (np.asarray(p) - np.asarray(m)) / (2 * eps)
+        a = np.asarray(a)
+        assert np.linalg.norm(a - fd) <= 1e-4 * np.linalg.norm(a) + 1e-12, name
+    wall = np.asarray(case.state.kind) == Kind.WALL
+    assert np.linalg.norm(np.asarray(jv[2])[wall]) > 0  # the walls' PND follows the fluid
 
 
-def test_still_water_lattice_buckles_rows_sliding(tank):
-    """The leading mode of IP1 with the corrected gradient (the solitary-wave setting) on the
-    lattice at rest: a growing mode (rate of order sqrt(g / l0), the still water's noise) in the
-    bulk, rows of particles sliding horizontally against each other (benchmarks/README.md)."""
+@pytest.fixture(scope="module")
+def rows_mode(tank):
     case, s = tank
-    mode = stability.leading_mode(case, s, n_iter=500)
+    return stability.leading_mode(case, s, n_iter=500)
+
+
+def test_still_water_lattice_buckles_rows_sliding(tank, rows_mode):
+    """The leading mode of IP1 with the corrected gradient (the solitary-wave setting) on the
+    lattice at rest: a growing mode (rate of order sqrt(g / l0), the still water's noise) away
+    from the walls, rows of particles sliding horizontally against each other
+    (benchmarks/README.md)."""
+    case, _ = tank
+    mode = rows_mode
     shape = stability.mode_shape(mode, case.cfg.l0)
     scale = np.sqrt(9.81 / case.cfg.l0)
     assert 0.3 * scale < mode["rate"] < 1.5 * scale
     assert np.std(mode["rates"][-100:]) < 0.1 * mode["rate"]  # converged
     assert shape["horizontal"] > 0.8 and shape["corr_x"] > 0.8 and shape["corr_z"] < -0.5
-    assert shape["wall_columns"] < 0.2  # not a wall effect
+    # the four wall columns hold 20 % of the fluid at dx 0.02: a uniform mode would read 0.2
+    assert shape["wall_columns"] < 0.08
 
 
-def test_without_gravity_the_lattice_has_no_growing_mode(tank):
-    """The control: with g = 0 the lattice at rest carries no pressure and no force, and the
-    analysis finds no growing mode (it reads 0.0 /s here), where the same tank with gravity
-    reads 16 /s."""
+def test_growth_rate_falls_with_gravity(tank, rows_mode):
+    """The mode is gravity's: the same tank at g/4 (traced, the same executables) grows more
+    slowly, but still grows. Measured: 4.3 against 16.3 /s here (ten rows deep), 13.3 against
+    27.9 /s at dx 0.01 (0.48, close to sqrt(1/4); benchmarks/lattice_stability.py)."""
     case, _ = tank
-    flat = jaxmps.make_case("standing_wave", **{**KEYS, "gz": 0.0})
-    mode = stability.leading_mode(flat, stability.settle(flat, 1000.0, 0.1), n_iter=500)
-    assert mode["fixed_point_residual"] == 0.0
-    assert abs(mode["rate"]) < 0.25 * np.sqrt(9.81 / case.cfg.l0)
+    quarter = jaxmps.make_case("standing_wave", **{**KEYS, "gz": -9.81 / 4})
+    mode = stability.leading_mode(quarter, stability.settle(quarter, 1000.0, 0.5), n_iter=500)
+    assert 0.1 < mode["rate"] / rows_mode["rate"] < 0.7
 
 
 def test_settle_refuses_a_paddle_case():

@@ -105,36 +105,35 @@ def run_damped(spec: str, gamma: float, dx: float, dt: float, t_end: float) -> d
     A test of the noise's nature: velocity damping slows an inertial mode x'' = s^2 x to the rate
     -gamma/2 + sqrt(gamma^2/4 + s^2) (~ s^2/gamma for gamma >> s), so the damped rate gives s; an
     instability of the positions' step-to-step map would not slow at all. Stepped by
-    :func:`jaxmps.solver.step` in a scan of 50 steps (no probes, no run file). Returns the whole
-    fluid's rms and max speed every 50 steps and the e-folding rate of the rms from 0.2 s to t_end.
+    :func:`jaxmps.stability.damped_chunk` 50 steps at a time (no probes, no run file). Returns the
+    whole fluid's rms and max speed every 50 steps and the e-folding rate of the rms from 0.2 s to
+    t_end.
     """
     import jax.numpy as jnp
 
-    from jaxmps import solver
+    from jaxmps import stability
+    from jaxmps.state import describe_status
 
     model, kw = parse_variant(spec)
     case = jaxmps.make_case("standing_wave", model=model, **{"dx": dx, "dt": dt, "a": 0.0, **kw})
-    cfg, prm, mdl = case.cfg, case.params, case.model
+    prm = case.params
     fluid = np.asarray(case.state.kind) == Kind.FLUID
-    keep = float(np.exp(-gamma * float(prm.dt)))
-    f = jnp.asarray(fluid)[:, None]
-
-    @jax.jit
-    def fifty(s):
-        def body(s, _):
-            s = solver.step(s, prm, cfg, mdl)
-            return s.replace(velocity=jnp.where(f, s.velocity * keep, s.velocity)), None
-        return jax.lax.scan(body, s, None, length=50)[0]
+    fifty = stability.damped_chunk(case.cfg, case.model, 50)
+    keep, f = jnp.exp(-gamma * prm.dt), jnp.asarray(fluid)[:, None]
 
     s, t, rms, peak = case.state, [], [], []
     for k in range(int(round(t_end / (50 * float(prm.dt))))):
-        s = fifty(s)
+        s = fifty(s, prm, keep, f)
         speed = np.linalg.norm(np.asarray(s.velocity)[fluid], axis=1)
         t.append((k + 1) * 50 * float(prm.dt))
         rms.append(float(np.sqrt(np.mean(speed ** 2))))
         peak.append(float(speed.max()))
     if int(s.status):
-        raise jaxmps.SimulationError(f"{spec} damped at {gamma:g}/s stopped: status {int(s.status)}")
+        bits = int(s.status)
+        raise jaxmps.SimulationError(
+            f"{spec} damped at {gamma:g}/s stopped: "
+            + "; ".join(f"{c} -> {fix}" for c, fix in describe_status(bits)),
+            int(s.step), float(s.time), bits)
     t, rms = np.asarray(t), np.asarray(rms)
     i0 = int(np.argmin(np.abs(t - 0.2)))
     return {"variant": spec, "gamma": gamma, "t": t.tolist(), "rms": rms.tolist(), "max": peak,

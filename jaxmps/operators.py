@@ -58,8 +58,8 @@ def gather(values: jax.Array, idx: jax.Array, fill=0, masked: bool = False) -> j
     coefficient that is 0 there, or a ``where`` on the slot's validity), so the slot may read any
     finite value: the index is clamped instead (padding reads values[N - 1]), which saves XLA's
     bounds test and select per entry (the PPE matvec on a synthetic table, N = 4428, K = 36, the
-    other core busy: 238 -> 178 us, bitwise the same result). A NaN or inf in values[N - 1] then spreads to padded slots: it is caught
-    as a non-finite state either way.
+    other core busy: 238 -> 178 us, bitwise the same result). A NaN or inf in values[N - 1] then
+    spreads to padded slots: it is caught as a non-finite state either way.
 
     Vector fields are gathered one component at a time: XLA's CPU gather of short rows is
     several times slower than c scalar gathers (measured: 5.7 ms vs 0.7 ms for (4428, 144, 2)).

@@ -10,8 +10,9 @@ x0 must be a fixed point of the step for the rate to mean growth about it; a lat
 is one only to within its start-up, so :func:`settle` first damps every fluid velocity after each
 step, ``u <- u exp(-gamma dt)``. Damping does not stabilise a mode x'' = s^2 x (it then grows at
 -gamma/2 + sqrt(gamma^2/4 + s^2), ~ s^2/gamma for gamma >> s); it slows it enough that the
-start-up decays and the state comes to rest near the fixed point (read ``fixed_point_residual``). Used by ``benchmarks/lattice_stability.py``; the still-water noise it
-explains is in ``benchmarks/README.md``.
+start-up decays and the state comes to rest near the fixed point (read ``fixed_point_residual``).
+Used by ``benchmarks/lattice_stability.py`` and ``benchmarks/still_water.py --damp``; the
+still-water noise it explains is in ``benchmarks/README.md``.
 
 Limits: the step is linearised where it is smooth. Switches (the free-surface flag, the clamp of
 negative pressure, the neighbourhood minimum's choice of neighbour, collisions, the neighbour
@@ -30,7 +31,7 @@ import numpy as np
 
 from . import solver
 from .cases import Case
-from .state import Kind, ParticleState
+from .state import Kind, ParticleState, describe_status
 from .validation import ConfigError
 
 
@@ -39,9 +40,11 @@ def _fluid(case: Case) -> jax.Array:
 
 
 @functools.lru_cache(maxsize=16)
-def _settle_chunk(cfg, model, chunk: int):
-    """Jitted ``run(state, params, keep, fluid)``: ``chunk`` damped steps (one compile per
-    configuration; parameters, damping and masks are traced)."""
+def damped_chunk(cfg, model, chunk: int):
+    """Jitted ``run(state, params, keep, fluid) -> state``: ``chunk`` steps, each followed by
+    ``velocity *= keep`` on the rows where ``fluid`` ((N, 1) bool) holds; ``keep`` is
+    exp(-gamma dt) for a damping gamma (1/s). One compile per configuration: parameters, damping
+    and mask are traced."""
 
     @jax.jit
     def run(s, prm, keep, fluid):
@@ -96,16 +99,14 @@ def settle(case: Case, gamma: float, t: float, state: ParticleState | None = Non
     if case.cfg.motions:
         raise ConfigError(f"case {case.name!r} moves walls: the step is not autonomous and has no "
                           "state at rest to linearise about; use a case without a paddle")
-    run = _settle_chunk(case.cfg, case.model, chunk)
+    run = damped_chunk(case.cfg, case.model, chunk)
     fluid = _fluid(case)[:, None]
     keep = jnp.exp(-gamma * case.params.dt)
     s = case.state if state is None else state
     for _ in range(max(1, int(math.ceil(t / (chunk * float(case.params.dt)) - 1e-9)))):
         s = run(s, case.params, keep, fluid)  # t rounded up to whole chunks of ``chunk`` steps
     if int(s.status):
-        from .state import describe_status
-
-        causes = "; ".join(f"{cause} ({fix})" for cause, fix in describe_status(int(s.status)))
+        causes = "; ".join(f"{c} -> {fix}" for c, fix in describe_status(int(s.status)))
         raise ConfigError(f"settling stopped: {causes}")
     return s.replace(velocity=jnp.where(fluid, 0.0, s.velocity), pnd_prev=s.pnd)
 
@@ -156,12 +157,12 @@ def mode_shape(mode: dict, l0: float) -> dict[str, float]:
 
     Returns:
       dict: ``surface_rows`` (share of the mode's |dx|^2 in the three rows under the highest
-      particle), ``wall_columns`` (the same in the two columns beside each side wall), ``horizontal`` (share
-      of |dx|^2 in x), ``corr_x`` / ``corr_z`` (correlation of the horizontal displacement with the
+      particle), ``wall_columns`` (the same in the two columns beside each side wall),
+      ``horizontal`` (share of |dx|^2 in x), ``corr_x`` / ``corr_z`` (correlation of the horizontal displacement with the
       next particle along x / along z on the lattice: +1 / -1 is rows sliding against each other,
       -1 / -1 a checkerboard).
     """
-    x, dx, du = mode["position"], mode["dx"], mode["du"]
+    x, dx = mode["position"], mode["dx"]
     amp = np.sum(dx**2, axis=1)
     col = np.round((x[:, 0] - x[:, 0].min()) / l0).astype(int)
     row = np.round((x[:, 1] - x[:, 1].min()) / l0).astype(int)

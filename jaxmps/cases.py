@@ -89,6 +89,7 @@ SOLVER_KEYS: dict[str, Key] = {
                                       "two-level, jacobi = diagonal only"),
     "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns)"),
     "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.5x those of the initial layout)"),
+    "ppe_pack": Key(None, type="bool", description="pack the PPE into its Laplacian pairs once per step (default: above 10,000 particles, where the CG's many matvecs repay the packing)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
     "courant_max": Key(1.0, lo=0.0, hi=5.0, open_lo=True,
                        description="Courant number max|u| dt/dx at which the run stops (also the a-priori limit)"),
@@ -355,6 +356,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
         preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),
+        ppe_pack=(len(geo.position) > PACK_ABOVE) if s["ppe_pack"] is None else s["ppe_pack"],
         out_of_domain=s["out_of_domain"], motions=geo.motions)
 
     values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
@@ -381,9 +383,16 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     settings = {**{k: v for k, v in s.items() if k not in PARAM_KEYS}, **values,
                 "clamp_negative": cfg.clamp_negative, "cg_tol": cfg.cg_tol,
                 "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
+                "ppe_pack": cfg.ppe_pack,
                 **geo.info}
     return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
                 settings=settings, t_end=spec.t_end, overrides=dict(overrides))
+
+
+#: particle count above which the PPE is packed by default (``StaticConfig.ppe_pack``). Measured on
+#: the dam break (IP1, 2-core CPU, same-process A/B): packing costs 10 % at 4,428 particles (31 CG
+#: iterations), breaks even at 15,228 (44) and saves 17 % at 56,028 (74).
+PACK_ABOVE = 10_000
 
 
 def _coarse_capacity(geo: "Geometry", cell: float) -> int:

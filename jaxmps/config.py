@@ -63,6 +63,11 @@ class StaticConfig:
       preconditioner: ``"additive"`` (Jacobi plus a coarse correction on aggregates),
         ``"two_level"`` (Jacobi-smoothed multiplicative) or ``"jacobi"``
         (:func:`jaxmps.ppe.two_level`).
+      ppe_pack: pack the PPE's inner-inner pairs within the Laplacian radius into
+        ``ppe_width`` columns once per step (:func:`jaxmps.ppe.compact`) so that every CG
+        matvec reads a narrower table. Packing costs about as much as ten matvecs of the full
+        table: it pays for large systems (many CG iterations, a table outside the cache), not
+        for small ones (cases pack above 10,000 particles; ``benchmarks/README.md``).
       coarse_cell: aggregate size of the two-level preconditioner, in units of l0.
       coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold (the coarse
         matrix is dense: its Cholesky factorisation costs ~capacity^3 / 3 flops per step).
@@ -97,6 +102,7 @@ class StaticConfig:
     courant_max: float = 1.0
     out_of_domain: str = "stop"
     preconditioner: str = "additive"
+    ppe_pack: bool = True
     coarse_cell: float = 4.0
     coarse_capacity: int = 256
     dim: int = 2

@@ -170,8 +170,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
         system = ppe.assemble_system(pairs.idx, w_lap, inner, member, model.source(ctx), rho,
                                      prm.alpha, dt, a_lap, model.diag_scale(ctx))
-        system, packed_over = ppe.compact(system, cfg.ppe_width)
-        status = set_status(status, Status.NEIGHBOR_OVERFLOW, packed_over)
+        if cfg.ppe_pack:
+            system, packed_over = ppe.compact(system, cfg.ppe_width)
+            status = set_status(status, Status.NEIGHBOR_OVERFLOW, packed_over)
         precond = None
         if cfg.preconditioner in ("two_level", "additive"):
             frozen = jax.lax.stop_gradient(system)

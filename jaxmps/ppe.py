@@ -140,10 +140,7 @@ def pcg(matvec, b, x0, precond, tol, maxiter):
     """
     bnorm = jnp.sqrt(jnp.vdot(b, b))
     tiny = jnp.finfo(b.dtype).tiny
-    # the barriers keep each product outside A x one loop fusion: fused into the residual's
-    # reduction, XLA's CPU backend splits it into K gathers and a library reduce (~1 ms per
-    # step at dx 0.01, as much as three CG iterations)
-    r0 = b - jax.lax.optimization_barrier(matvec(x0))
+    r0 = b - matvec(x0)
     z0 = precond(r0)
     rz0 = jnp.vdot(r0, z0)
     thresh2 = (tol * bnorm) ** 2
@@ -164,8 +161,13 @@ def pcg(matvec, b, x0, precond, tol, maxiter):
 
     carry = (x0, r0, z0, rz0, jnp.vdot(r0, r0), jnp.int32(0))
     x, r, _, _, _, k = jax.lax.while_loop(cond, body, carry)
-    res_vec = b - jax.lax.optimization_barrier(matvec(x))
-    res = jnp.sqrt(jnp.vdot(res_vec, res_vec)) / jnp.maximum(bnorm, tiny)
+    res_vec = b - matvec(x)
+    # the 2-norm scaled by the max-norm (overflow-safe, as BLAS nrm2). Two reductions of the
+    # one product also make XLA's CPU backend keep A x one loop fusion: fused into a single
+    # reduction it splits it into K gathers and a library reduce (~1 ms a step at dx 0.01,
+    # as much as three CG iterations)
+    scale = jnp.maximum(jnp.max(jnp.abs(res_vec)), tiny)
+    res = scale * jnp.sqrt(jnp.sum((res_vec / scale) ** 2)) / jnp.maximum(bnorm, tiny)
     return x, k, jnp.where(bnorm > 0, res, 0.0)
 
 

@@ -57,18 +57,59 @@ def sensor_weights(z_nodes, z_center: float, size: float, samples: int = 33):
     return keep, w[keep]
 
 
-def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig) -> jax.Array:
-    """(N,) number of fluid neighbours within the PND radius (from the current table)."""
-    pairs = ops.make_pairs(state.position, state.nbr, state.active)
-    w = ops.weight(pairs, cfg.re_pnd * cfg.l0, state.active & (state.kind == Kind.FLUID))
-    return ops.neighbour_count(w)
+def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig,
+                          rows: jax.Array | None = None) -> jax.Array:
+    """(N,) number of fluid neighbours within the PND radius (from the current table), or (R,)
+    for the particles ``rows`` (R,) int only."""
+    fluid = state.active & (state.kind == Kind.FLUID)
+    if rows is None:
+        pairs = ops.make_pairs(state.position, state.nbr, state.active)
+        return ops.neighbour_count(ops.weight(pairs, cfg.re_pnd * cfg.l0, fluid))
+    x = jax.lax.stop_gradient(state.position)  # a count: no gradient
+    idx = state.nbr.idx[rows]  # (R, K), padding N
+    r2 = sum((ops.gather(x[:, c], idx, masked=True) - x[rows, c][:, None]) ** 2
+             for c in range(x.shape[1]))
+    near = ops.gather(fluid, idx, False) & (r2 < (cfg.re_pnd * cfg.l0) ** 2)
+    return jnp.sum(near & state.active[rows][:, None], axis=1, dtype=jnp.int32)
+
+
+#: candidates :func:`_max_over_connected_fluid` tries, highest first, before it counts them all
+PROBE_CANDIDATES = 16
 
 
 def _max_over_connected_fluid(state, cfg, band, values, min_neighbors):
-    """max of ``values`` over fluid particles in ``band`` with enough fluid neighbours (0 if none)."""
-    ok = (state.active & (state.kind == Kind.FLUID) & band
-          & (fluid_neighbour_count(state, cfg) >= min_neighbors))
-    return jnp.max(jnp.where(ok, values, 0.0))
+    """max(0, max of ``values`` over fluid particles in ``band`` with at least ``min_neighbors``
+    fluid neighbours): 0 if there is none.
+
+    Exact, and cheap in the common case: the candidates are tried highest first, counting the
+    neighbours of one particle at a time, and the first that qualifies is the answer. Only when
+    ``PROBE_CANDIDATES`` of them in a row are isolated (splash above the water) is every particle
+    counted, an (N, K) pass over the table. The search is not differentiated; the value read at
+    the particle it finds is."""
+    cand = state.active & (state.kind == Kind.FLUID) & band
+    v0 = jnp.where(cand, jax.lax.stop_gradient(values), -jnp.inf)
+
+    def cond(c):
+        v, k, found, _ = c
+        return ~found & (k < PROBE_CANDIDATES) & (jnp.max(v) > -jnp.inf)
+
+    def body(c):
+        v, k, _, _ = c
+        i = jnp.argmax(v).astype(jnp.int32)
+        ok = fluid_neighbour_count(state, cfg, i[None])[0] >= min_neighbors
+        return v.at[i].set(-jnp.inf), k + 1, ok, i
+
+    v_left, _, found, i = jax.lax.while_loop(
+        cond, body, (v0, jnp.int32(0), jnp.zeros((), bool), jnp.int32(0)))
+    full = ~found & (jnp.max(v_left) > -jnp.inf)  # candidates left, none of those tried qualified
+    if cfg.batch_axis is not None:  # one decision for the batch: the cond stays a branch under vmap
+        full = jax.lax.pmax(full.astype(jnp.int32), cfg.batch_axis) > 0
+
+    def every():
+        ok = cand & (fluid_neighbour_count(state, cfg) >= min_neighbors)
+        return jnp.max(jnp.where(ok, values, 0.0))
+
+    return jax.lax.cond(full, every, lambda: jnp.where(found, jnp.maximum(values[i], 0.0), 0.0))
 
 
 @dataclasses.dataclass(frozen=True)

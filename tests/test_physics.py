@@ -126,6 +126,58 @@ def test_column_height_falls(dam_run):
     assert h[-1] < 0.5
 
 
+def test_connected_fluid_probes_match_a_full_count(dam_case, dam_run):
+    """The surface probes count neighbours only for their 16 highest candidates; that must give
+    exactly the maximum over every particle counted: on the splashing dam break at its end, and
+    on a state with 24 isolated spray particles above the column (more than the candidates,
+    so the full count must take over), and also where no particle qualifies."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxmps import neighbors, probes as pr
+
+    cfg = dam_case.cfg
+
+    def reference(state, probe, band, values):
+        ok = (state.active & (state.kind == Kind.FLUID) & band
+              & (pr.fluid_neighbour_count(state, cfg) >= probe.min_neighbors))
+        return float(jnp.max(jnp.where(ok, values, 0.0)))
+
+    def check(state):
+        x, z = state.position[:, 0], state.position[:, 1]
+        got = {}
+        for probe in dam_case.probes:
+            if isinstance(probe, pr.ColumnHeight):
+                ref = reference(state, probe, jnp.abs(x - probe.x_wall) < probe.band, z - probe.z_floor)
+            elif isinstance(probe, pr.SurgeFront):
+                ref = reference(state, probe, z < probe.z_floor + probe.band, x - probe.x_wall)
+            else:
+                continue
+            got[probe.name] = float(jax.jit(lambda s, p=probe: p(s, cfg))(state))
+            assert got[probe.name] == ref, (probe.name, got[probe.name], ref)
+        assert set(got) == {"front", "column_height"}
+        return got
+
+    end = check(dam_run.state)
+    assert end["front"] > 0.5  # a real, spread-out state
+    # spray: 24 fluid particles lifted into the column probe's band above the water, each at
+    # least 1.2 re from any other (no neighbours)
+    s = dam_case.state
+    fluid = np.nonzero(np.asarray(s.kind) == Kind.FLUID)[0][-24:]  # from the top of the column
+    x = np.asarray(s.position).copy()
+    x[fluid, 0] = np.where(np.arange(24) % 2, 0.01, 0.025)
+    x[fluid, 1] = 1.0 + 1.2 * cfg.re_pnd * cfg.l0 * np.arange(24)
+    sp = s.replace(position=jnp.asarray(x))
+    nbr, status = neighbors.build(sp.position, sp.active, cfg, sp.status)
+    assert int(status) == 0
+    sp = sp.replace(nbr=nbr)
+    spray = check(sp)
+    assert spray["column_height"] < 0.8 + cfg.l0  # the spray is ignored, the column read
+    # nothing qualifies: no fluid in the band at all
+    empty = sp.replace(active=sp.active & (sp.kind != Kind.FLUID))
+    assert check(empty) == {"front": 0.0, "column_height": 0.0}
+
+
 def test_collision_model_exchanges_normal_momentum():
     """Collision model (method.md 2.7) on hand-built pairs: an approaching fluid pair closer than
     r_c leaves with -e times its normal approach speed and its total momentum kept, the tangential

@@ -112,7 +112,7 @@ def run_damped(spec: str, gamma: float, dx: float, dt: float, t_end: float) -> d
     import jax.numpy as jnp
 
     from jaxmps import stability
-    from jaxmps.state import describe_status
+    from jaxmps.state import status_message
 
     model, kw = parse_variant(spec)
     case = jaxmps.make_case("standing_wave", model=model, **{"dx": dx, "dt": dt, "a": 0.0, **kw})
@@ -131,8 +131,7 @@ def run_damped(spec: str, gamma: float, dx: float, dt: float, t_end: float) -> d
     if int(s.status):
         bits = int(s.status)
         raise jaxmps.SimulationError(
-            f"{spec} damped at {gamma:g}/s stopped: "
-            + "; ".join(f"{c} -> {fix}" for c, fix in describe_status(bits)),
+            f"{spec} damped at {gamma:g}/s stopped: {status_message(bits)}",
             int(s.step), float(s.time), bits)
     t, rms = np.asarray(t), np.asarray(rms)
     i0 = int(np.argmin(np.abs(t - 0.2)))

@@ -431,7 +431,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
     Raises:
       CalibrationError: unknown probe, or the rollout fails at the start (its cause named).
     """
-    from .state import describe_status
+    from .state import status_message
 
     losses = _as_losses(loss)
     fit = tuple(dict.fromkeys(fit))
@@ -473,7 +473,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         status = int(np.asarray(traces["status"])[-1])
         val = float(val)
         if status or not np.isfinite(val):
-            causes = "; ".join(f"{c} -> {fx}" for c, fx in describe_status(status)) or "NaN loss"
+            causes = status_message(status) or "NaN loss"
             if it == 0:
                 raise RolloutFailed(f"the rollout at the start values fails: {causes}")
             stream.write(f"\ncalibrate: iterate {it} at {values(z)} fails ({causes}); "

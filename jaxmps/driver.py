@@ -22,7 +22,7 @@ from . import __version__
 from .cases import Case, regrow
 from .io import Run, RunWriter
 from .solver import make_chunk, scan_steps
-from .state import GROWABLE, describe_status
+from .state import GROWABLE, status_message
 from .validation import check_compiled
 
 
@@ -241,9 +241,7 @@ def _drive(case, cfg, state, params, n_steps, every, writer, progress, keep_fram
         writer.close(summary, complete=error is None)
     if error is not None:
         bits, step, t = error
-        causes = describe_status(bits)
-        msg = (f"run failed at step {step} (t = {t:.4f} s): "
-               + "; ".join(f"{c} -> {fix}" for c, fix in causes))
+        msg = f"run failed at step {step} (t = {t:.4f} s): {status_message(bits)}"
         if bits & GROWABLE and growths > max_growth:
             msg += f" (capacity grew {max_growth} times without fitting)"
         if writer:

@@ -183,7 +183,8 @@ def laplacian(pairs: Pairs, w: jax.Array, phi: jax.Array, n0: float, lam: float,
 
 def divergence(pairs: Pairs, w: jax.Array, u: jax.Array, n0: float, dim: int = 2) -> jax.Array:
     """(N,) MPS divergence d/n0 sum_j (u_j - u_i) . r_ij w_ij / r^2 of a (N, 2) field."""
-    du_r = sum((gather(u[:, c], pairs.idx) - u[:, c:c + 1]) * d for c, d in enumerate(pairs.rc))
+    du_r = sum((gather(u[:, c], pairs.idx, masked=True) - u[:, c:c + 1]) * d  # d = 0 in padding
+               for c, d in enumerate(pairs.rc))
     return (dim / n0) * jnp.sum(du_r * w / pairs.r**2, axis=1)
 
 

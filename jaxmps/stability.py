@@ -31,7 +31,7 @@ import numpy as np
 
 from . import solver
 from .cases import Case
-from .state import Kind, ParticleState, describe_status
+from .state import Kind, ParticleState, status_message
 from .validation import ConfigError
 
 
@@ -59,7 +59,7 @@ def damped_chunk(cfg, model, chunk: int):
 @functools.lru_cache(maxsize=16)
 def _power_step(cfg, model):
     """Jitted ``power(state, params, v, fluid, time_scale) -> (J v / |J v|, ln |J v|)``,
-    ``step(state, params) -> positions`` and the perturbation's ``norm(v, fluid, time_scale)``
+    ``step(state, params) -> (positions, status bits)`` and the perturbation's ``norm(v, fluid, time_scale)``
     (one compile per configuration)."""
 
     def F(state, prm, x, u, n, m):
@@ -82,7 +82,8 @@ def _power_step(cfg, model):
 
     @jax.jit
     def step(state, prm):
-        return F(state, prm, state.position, state.velocity, state.pnd, state.pnd_prev)[0]
+        t = solver.step(state, prm, cfg, model)
+        return t.position, t.status
 
     return power, step, norm
 
@@ -106,8 +107,7 @@ def settle(case: Case, gamma: float, t: float, state: ParticleState | None = Non
     for _ in range(max(1, int(math.ceil(t / (chunk * float(case.params.dt)) - 1e-9)))):
         s = run(s, case.params, keep, fluid)  # t rounded up to whole chunks of ``chunk`` steps
     if int(s.status):
-        causes = "; ".join(f"{c} -> {fix}" for c, fix in describe_status(int(s.status)))
-        raise ConfigError(f"settling stopped: {causes}")
+        raise ConfigError(f"settling stopped: {status_message(int(s.status))}")
     return s.replace(velocity=jnp.where(fluid, 0.0, s.velocity), pnd_prev=s.pnd)
 
 
@@ -130,13 +130,19 @@ def leading_mode(case: Case, state: ParticleState, n_iter: int = 1000, seed: int
       ``fixed_point_residual`` (m: max |x(t + dt) - x(t)| over fluid, how far ``state`` is from
       a fixed point; the settled lattice reads 4e-7 m at dx 0.01, against dt^2 g = 1e-5 m of free
       fall per step).
+
+    Raises:
+      ConfigError: the step at ``state`` sets a status bit (e.g. its CG does not converge).
     """
     power, step, norm = _power_step(case.cfg, case.model)
     f = _fluid(case)
     fluid = f[:, None]
     dt = float(case.params.dt)
     x0 = state.position
-    residual = float(jnp.max(jnp.where(fluid, jnp.abs(step(state, case.params) - x0), 0.0)))
+    x1, bits = step(state, case.params)
+    if int(bits):  # a step that fails at x0 (CG not converged, overflow, ...) has no Jacobian to trust
+        raise ConfigError(f"the step at the given state fails: {status_message(int(bits))}")
+    residual = float(jnp.max(jnp.where(fluid, jnp.abs(x1 - x0), 0.0)))
     rng = np.random.default_rng(seed)
     v = (jnp.where(fluid, jnp.asarray(rng.standard_normal(x0.shape), x0.dtype), 0.0),
          jnp.zeros_like(state.velocity), jnp.zeros_like(state.pnd), jnp.zeros_like(state.pnd_prev))

@@ -104,6 +104,12 @@ def describe_status(bits: int) -> list[tuple[str, str]]:
     return [msg for flag, msg in STATUS_MESSAGES.items() if int(bits) & int(flag)]
 
 
+def status_message(bits: int) -> str:
+    """Every set bit of ``bits`` as "cause -> fix", joined by "; " ("" for 0): the one wording
+    of the driver's, calibration's and stability's errors."""
+    return "; ".join(f"{cause} -> {fix}" for cause, fix in describe_status(bits))
+
+
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class NeighborList:

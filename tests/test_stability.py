@@ -95,3 +95,13 @@ def test_settle_refuses_a_paddle_case():
     case = jaxmps.make_case("solitary_wave", dx=0.04, dtype=jnp.float64)
     with pytest.raises(jaxmps.ConfigError, match="moves walls"):
         stability.settle(case, 100.0, 0.1)
+
+
+def test_leading_mode_refuses_a_failing_step(tank):
+    """A state whose step sets a status bit (here a NaN velocity: NONFINITE) has no Jacobian to
+    linearise: a clear error, not a rate."""
+    case, s = tank
+    fluid = int(np.nonzero(np.asarray(case.state.kind) == Kind.FLUID)[0][0])
+    bad = s.replace(velocity=s.velocity.at[fluid, 0].set(jnp.nan))
+    with pytest.raises(jaxmps.ConfigError, match="the step at the given state fails: .*NaN or Inf"):
+        stability.leading_mode(case, bad, n_iter=2)

@@ -1,0 +1,95 @@
+"""Same-process A/B of case settings: ms per step of variants compiled side by side, timed alternately.
+
+    python benchmarks/ab_step.py --variants ppe_pack=true ppe_pack=false
+    python benchmarks/ab_step.py --dx 0.005 --t0 0.05 --variants ppe_pack=true ppe_pack=false
+    python benchmarks/ab_step.py --model bp --variants coarse_cell=4 coarse_cell=5 --reps 15
+
+On a shared machine the same command varies by 10-50 % from minute to minute, so two runs made
+apart compare the machine, not the code. Here every variant (``key=value[,key=value]``: case keys,
+``-`` for the defaults) is compiled in one process and timed on the same state, the variants
+alternating ``--reps`` times, each a ``--length``-step scan; the minimum is the figure to compare
+(the median is reported beside it). The state is the case run to ``--t0`` with the defaults
+(probes off: they are timed apart). Prints a table and writes
+``benchmarks/results/ab_step_<tag>.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxmps  # noqa: E402
+from jaxmps import solver  # noqa: E402
+
+from _util import commit, write_json  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default="dam_break")
+    ap.add_argument("--model", default="ip1")
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--t0", type=float, default=0.25, help="simulated time before timing, s")
+    ap.add_argument("--variants", nargs="+", required=True, metavar="KEY=VALUE[,KEY=VALUE]")
+    ap.add_argument("--reps", type=int, default=15)
+    ap.add_argument("--length", type=int, default=20, help="steps per timed scan")
+    ap.add_argument("--tag", default="default")
+    args = ap.parse_args(argv)
+
+    base = jaxmps.make_case(args.case, dx=args.dx, model=args.model)
+    run = solver.make_chunk(base.cfg, base.model, (), 50)
+    state = base.state
+    while float(state.time) < args.t0:
+        state, _ = run(state, base.params, jnp.int32(50))
+        if int(state.status):
+            raise SystemExit(f"the run to t0 stopped at t = {float(state.time):.4f} s: status {int(state.status)}")
+
+    scans, rows = {}, []
+    for v in args.variants:
+        keys = dict(item.split("=", 1) for item in v.split(",")) if v != "-" else {}
+        case = jaxmps.make_case(args.case, dx=args.dx, model=args.model, **keys)
+        if case.state.position.shape != state.position.shape:
+            raise SystemExit(f"variant {v!r} changes the particle layout: not comparable on one state")
+        scans[v] = jax.jit(lambda s, p, cfg=case.cfg, model=case.model:
+                           solver.scan_steps(s, p, cfg, model, (), args.length))
+        t = time.perf_counter()
+        out = jax.block_until_ready(scans[v](state, case.params))
+        rows.append({"variant": v, "compile_s": time.perf_counter() - t, "params": case.params,
+                     "cg_iterations": float(np.mean(np.asarray(out[1]["cg_iterations"]))),
+                     "status": int(out[0].status), "ms": []})
+    for _ in range(args.reps):
+        for r in rows:
+            t = time.perf_counter()
+            jax.block_until_ready(scans[r["variant"]](state, r["params"]))
+            r["ms"].append(1e3 * (time.perf_counter() - t) / args.length)
+    print(f"{args.case} {args.model} dx {args.dx:g}, {state.position.shape[0]} particles, from t = "
+          f"{float(state.time):.3f} s, {args.reps} alternating {args.length}-step scans\n"
+          "| variant | ms/step min | median | / first (min) | CG it/step | compile s | status |\n"
+          "|---|---|---|---|---|---|---|")
+    first = min(rows[0]["ms"])
+    for r in rows:
+        r.pop("params")
+        r["min_ms"], r["median_ms"] = min(r["ms"]), float(np.median(r["ms"]))
+        print(f"| {r['variant']} | {r['min_ms']:.2f} | {r['median_ms']:.2f} | {r['min_ms'] / first:.2f} | "
+              f"{r['cg_iterations']:.1f} | {r['compile_s']:.1f} | {r['status']} |")
+    write_json(os.path.join(HERE, "results", f"ab_step_{args.tag}.json"), {
+        "benchmark": "ab_step", "commit": commit(), "jax": jax.__version__, "device": str(jax.devices()[0]),
+        "platform": platform.platform(), "dtype": "float64", "case": args.case, "model": args.model,
+        "dx": args.dx, "t0": float(state.time), "n_particles": int(state.position.shape[0]),
+        "length": args.length, "reps": args.reps, "runs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -87,6 +87,26 @@ def test_packed_system_is_the_same_matrix(system):
     assert np.all(np.asarray(g)[~nz] == 0)
 
 
+def test_packed_and_unpacked_steps_agree(hydro_case):
+    """ppe_pack (on by default only above 10,000 particles) changes the cost, not the result: 30
+    hydrostatic steps with the PPE packed and unpacked agree to rounding, with the same CG
+    iterations; the packed run is what every larger case takes."""
+    import jaxmps
+
+    packed = jaxmps.make_case("hydrostatic", dx=0.02, ppe_pack=True)
+    assert not hydro_case.cfg.ppe_pack and packed.cfg.ppe_pack
+    assert hydro_case.settings["ppe_pack"] is False
+    out = []
+    for case in (hydro_case, packed):
+        run = jax.jit(lambda s, p, c=case: solver.scan_steps(s, p, c.cfg, c.model, (), 30))
+        s, diag = run(case.state, case.params)
+        assert int(s.status) == 0
+        out.append((np.asarray(s.position), np.asarray(s.pressure), np.asarray(diag["cg_iterations"])))
+    np.testing.assert_allclose(out[1][0], out[0][0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out[1][1], out[0][1], rtol=1e-9, atol=1e-6)
+    np.testing.assert_array_equal(out[1][2], out[0][2])
+
+
 @pytest.mark.parametrize("additive", [False, True])
 def test_two_level_preconditioner_solves_with_fewer_iterations(system, hydro_case, additive):
     """The aggregation preconditioner (performance.md) gives the same solution as Jacobi-PCG

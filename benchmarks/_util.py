@@ -31,9 +31,9 @@ def write_json(path: str, results: dict) -> None:
 
 
 def packed_system(state, cfg, prm):
-    """The packed PPE of ``state`` as the step builds it (Laplacian weights over fluid and walls,
-    inner rows from the state's surface flags, the PND as right-hand side): for timing a matvec
-    or a CG iteration alone."""
+    """The PPE of ``state`` as the step builds it (Laplacian weights over fluid and walls, inner
+    rows from the state's surface flags, the PND as right-hand side; packed where
+    ``cfg.ppe_pack``): for timing a matvec or a CG iteration alone."""
     from jaxmps import operators as ops
     from jaxmps import ppe, solver
     from jaxmps.state import Surface
@@ -43,7 +43,6 @@ def packed_system(state, cfg, prm):
     w = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
     inner = member & (state.surface == Surface.INNER)
     a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
-    system, _ = ppe.compact(ppe.assemble_system(state.nbr.idx, w, inner, member, state.pnd,
-                                                prm.rho, prm.alpha, prm.dt, a_lap),
-                            cfg.ppe_width)
-    return system
+    system = ppe.assemble_system(state.nbr.idx, w, inner, member, state.pnd, prm.rho, prm.alpha,
+                                 prm.dt, a_lap)
+    return ppe.compact(system, cfg.ppe_width)[0] if cfg.ppe_pack else system  # as the step does

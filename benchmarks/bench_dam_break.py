@@ -89,7 +89,8 @@ def main(argv=None):
     cg = float(jnp.mean(jnp.concatenate(iters)))
     n = int(case.n_particles)
 
-    # phase breakdown at the final state: neighbour build, one matvec of the packed PPE,
+    # phase breakdown at the final state: neighbour build, one matvec of the PPE as the step
+    # builds it (packed above 10,000 particles: cfg.ppe_pack),
     # one single step, and the same step with the CG capped at one iteration (= all but CG)
     s = state
     build = jax.jit(lambda x: neighbors.build(x, s.active, cfg, jnp.int32(0)))
@@ -116,7 +117,7 @@ def main(argv=None):
         "phases_ms": {"neighbour_build": 1e3 * t_build, "matvec_packed": 1e3 * t_matvec,
                       "single_step_jit": 1e3 * t_step, "step_without_cg": 1e3 * t_rest,
                       "cg": 1e3 * (t_step - t_rest)},
-        "ppe_width": cfg.ppe_width, "coarse_capacity": cfg.coarse_capacity,
+        "ppe_width": cfg.ppe_width, "ppe_pack": cfg.ppe_pack, "coarse_capacity": cfg.coarse_capacity,
     }
     out = args.out or os.path.join(os.path.dirname(__file__), "results",
                                    f"dam_break_{args.model}_{args.dx:g}_{cfg.preconditioner}.json")
@@ -131,7 +132,7 @@ def main(argv=None):
     ph = res["phases_ms"]
     print(f"phases (ms, one step at the final state): {ph['single_step_jit']:.1f} = CG "
           f"{ph['cg']:.1f} + the rest {ph['step_without_cg']:.1f}; neighbour build "
-          f"{ph['neighbour_build']:.2f}, packed matvec {ph['matvec_packed']:.3f} "
+          f"{ph['neighbour_build']:.2f}, {'packed' if cfg.ppe_pack else 'unpacked'} matvec {ph['matvec_packed']:.3f} "
           f"({cfg.preconditioner} preconditioner)")
     print(f"wrote {out}")
     return res

@@ -79,7 +79,7 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
         "compile_plus_warm_s": compile_s, "warm_steps": warm, "timed_steps": steps,
         "simulated_time_s": float(state.time), "ms_per_step": 1e3 * wall / steps,
         "cg_iterations_per_step": iters, "ms_per_cg_iteration": it_ms,
-        "ppe_width": cfg.ppe_width, "coarse_cell_l0": cfg.coarse_cell,
+        "ppe_width": cfg.ppe_width, "ppe_pack": cfg.ppe_pack, "coarse_cell_l0": cfg.coarse_cell,
         "coarse_capacity": cfg.coarse_capacity, "max_neighbors": cfg.max_neighbors,
         "particle_steps_per_s": case.n_particles * steps / wall,
     }

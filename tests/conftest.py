@@ -14,9 +14,6 @@ import tempfile
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
                       os.path.join(tempfile.gettempdir(), "jaxmps-pytest-xla-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
-# bounded: JAX deletes the least recently used entries beyond 1 GiB (the suite writes ~35 MB a
-# configuration set, so a folder reused across many changed checkouts no longer grows without end)
-os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(1 << 30))
 
 import jax  # noqa: E402
 

@@ -30,7 +30,7 @@ def write_json(path: str, results: dict) -> None:
     print(f"wrote {path}")
 
 
-def packed_system(state, cfg, prm):
+def ppe_system(state, cfg, prm):
     """The PPE of ``state`` as the step builds it (Laplacian weights over fluid and walls, inner
     rows from the state's surface flags, the PND as right-hand side; packed where
     ``cfg.ppe_pack``): for timing a matvec or a CG iteration alone."""

@@ -18,7 +18,7 @@ import os
 import platform
 import time
 
-from _util import commit, packed_system  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import commit, ppe_system  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 
 
@@ -95,7 +95,7 @@ def main(argv=None):
     s = state
     build = jax.jit(lambda x: neighbors.build(x, s.active, cfg, jnp.int32(0)))
     t_build = _timeit(build, s.position)
-    system = packed_system(s, cfg, prm)
+    system = ppe_system(s, cfg, prm)
     mv = jax.jit(lambda p: jax.lax.fori_loop(0, 50, lambda i, q: system.matvec(q) * 1e-3 + q, p))
     t_matvec = _timeit(mv, s.pressure, n=5) / 50
     step1 = jax.jit(lambda s: solver.step(s, prm, cfg, case.model))

@@ -24,7 +24,7 @@ import subprocess
 import sys
 import time
 
-from _util import commit, packed_system  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import commit, ppe_system  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -62,7 +62,7 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
     iters = float(np.mean(np.asarray(out["cg_iterations"])))
 
     # one CG iteration alone: the packed system of the last state, a fixed iteration count
-    system = packed_system(state, cfg, prm)
+    system = ppe_system(state, cfg, prm)
     n_it = 50
     run = jax.jit(lambda s: ppe.pcg(s.matvec, s.rhs, jnp.zeros_like(s.rhs), ppe.jacobi(s),
                                     0.0, n_it)[0])

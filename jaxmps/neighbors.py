@@ -146,6 +146,15 @@ def needs_rebuild(nbr: NeighborList, position: jax.Array, active: jax.Array,
     return jnp.max(jnp.where(active, disp2, 0.0)) > (0.5 * cfg.skin * cfg.l0) ** 2
 
 
+def batch_any(flag: jax.Array, cfg: StaticConfig) -> jax.Array:
+    """``flag`` (() bool) OR-ed over the named ``vmap`` axis ``cfg.batch_axis`` (unchanged without
+    one): one decision for the whole batch, so a ``lax.cond`` on it stays a branch under ``vmap``
+    instead of a select that runs both sides for every member."""
+    if cfg.batch_axis is None:
+        return flag
+    return jax.lax.pmax(flag.astype(jnp.int32), cfg.batch_axis) > 0
+
+
 def update(nbr: NeighborList, position: jax.Array, active: jax.Array, cfg: StaticConfig,
            status: jax.Array) -> tuple[NeighborList, jax.Array]:
     """Rebuild the table only if it may have become incomplete (Verlet-skin criterion).
@@ -154,9 +163,7 @@ def update(nbr: NeighborList, position: jax.Array, active: jax.Array, cfg: Stati
     to: a shared predicate keeps the ``cond`` a branch instead of a select that would rebuild
     every member at every step. An early rebuild gives the same neighbour set (the skin holds),
     possibly in another order: results agree to rounding."""
-    need = needs_rebuild(nbr, position, active, cfg)
-    if cfg.batch_axis is not None:
-        need = jax.lax.pmax(need.astype(jnp.int32), cfg.batch_axis) > 0
+    need = batch_any(needs_rebuild(nbr, position, active, cfg), cfg)
     return jax.lax.cond(
         need,
         lambda: build(position, active, cfg, status),

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import operators as ops
+from .neighbors import batch_any
 from .config import StaticConfig
 from .state import Kind, ParticleState
 
@@ -59,18 +60,17 @@ def sensor_weights(z_nodes, z_center: float, size: float, samples: int = 33):
 
 def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig,
                           rows: jax.Array | None = None) -> jax.Array:
-    """(N,) number of fluid neighbours within the PND radius (from the current table), or (R,)
-    for the particles ``rows`` (R,) int only."""
+    """(N,) int32 number of fluid neighbours within the PND radius (from the current table), or
+    (R,) for the particles ``rows`` (R,) int only: one test for both, so the probes' candidate
+    search and their full count agree at the radius to the last bit."""
     fluid = state.active & (state.kind == Kind.FLUID)
-    if rows is None:
-        pairs = ops.make_pairs(state.position, state.nbr, state.active)
-        return ops.neighbour_count(ops.weight(pairs, cfg.re_pnd * cfg.l0, fluid))
     x = jax.lax.stop_gradient(state.position)  # a count: no gradient
-    idx = state.nbr.idx[rows]  # (R, K), padding N
-    r2 = sum((ops.gather(x[:, c], idx, masked=True) - x[rows, c][:, None]) ** 2
-             for c in range(x.shape[1]))
-    near = ops.gather(fluid, idx, False) & (r2 < (cfg.re_pnd * cfg.l0) ** 2)
-    return jnp.sum(near & state.active[rows][:, None], axis=1, dtype=jnp.int32)
+    idx, xi, active = state.nbr.idx, x, state.active  # (N, K) table, padding N
+    if rows is not None:
+        idx, xi, active = idx[rows], x[rows], active[rows]
+    r2 = sum((ops.gather(x[:, c], idx, masked=True) - xi[:, c:c + 1]) ** 2 for c in range(x.shape[1]))
+    near = ops.gather(fluid, idx, False) & (r2 < (cfg.re_pnd * cfg.l0) ** 2)  # padding: False
+    return jnp.sum(near & active[:, None], axis=1, dtype=jnp.int32)
 
 
 #: candidates :func:`_max_over_connected_fluid` tries, highest first, before it counts them all
@@ -101,9 +101,8 @@ def _max_over_connected_fluid(state, cfg, band, values, min_neighbors):
 
     v_left, _, found, i = jax.lax.while_loop(
         cond, body, (v0, jnp.int32(0), jnp.zeros((), bool), jnp.int32(0)))
-    full = ~found & (jnp.max(v_left) > -jnp.inf)  # candidates left, none of those tried qualified
-    if cfg.batch_axis is not None:  # one decision for the batch: the cond stays a branch under vmap
-        full = jax.lax.pmax(full.astype(jnp.int32), cfg.batch_axis) > 0
+    # candidates left, none of those tried qualified (decided once for a named vmap batch)
+    full = batch_any(~found & (jnp.max(v_left) > -jnp.inf), cfg)
 
     def every():
         ok = cand & (fluid_neighbour_count(state, cfg) >= min_neighbors)

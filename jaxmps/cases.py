@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import boundaries, neighbors
+from . import boundaries, neighbors, ppe
 from . import operators as ops
 from .config import StaticConfig, lattice_reference
 from .params import PARAM_SPECS, Params, make_params
@@ -88,7 +88,8 @@ SOLVER_KEYS: dict[str, Key] = {
                                       "aggregates (default), two_level = Jacobi-smoothed multiplicative "
                                       "two-level, jacobi = diagonal only"),
     "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns)"),
-    "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.5x those of the initial layout)"),
+    "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.1x those of the initial layout)"),
+    "coarse_refresh": Key(8, type="int", lo=1, hi=1000, description="pressure solves between rebuilds of the preconditioner's coarse level (1 = every step; a kept level only weakens the preconditioner, the solve keeps its tolerance)"),
     "ppe_pack": Key(None, type="bool", description="pack the PPE into its Laplacian pairs once per step (default: above 10,000 particles, where the CG's many matvecs repay the packing)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
     "courant_max": Key(1.0, lo=0.0, hi=5.0, open_lo=True,
@@ -356,6 +357,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
         preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),
+        coarse_refresh=s["coarse_refresh"],
         ppe_pack=(len(geo.position) > PACK_ABOVE) if s["ppe_pack"] is None else s["ppe_pack"],
         out_of_domain=s["out_of_domain"], motions=geo.motions)
 
@@ -400,8 +402,8 @@ def _coarse_capacity(geo: "Geometry", cell: float) -> int:
     occupy, in multiples of 16: room for the flow to spread over more cells. Rows beyond it get
     no coarse correction (the preconditioner only weakens, CG takes more iterations).
 
-    The coarse solve's cost grows as the square of this capacity (two dense triangular solves
-    per CG iteration, ~1/3 of the iteration at dx 0.01), and unused slots cost as much as used
+    The coarse solve's cost grows as the square of this capacity (a dense product with the
+    inverse per CG iteration), its refresh as the cube, and unused slots cost as much as used
     ones. The study's dam break occupies 277 cells at t = 0 and at most 267 inner ones during
     the run: 416 slots (1.5x) cost 27.3 ms/step (IP1, one core) against 24.0 ms at this rule's
     304, with the same iterations. Raise it with ``coarse_capacity`` for flows that spread far."""
@@ -491,12 +493,14 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
         cfg = grown(cfg, bits)
     pnd = _pnd_jit(x, nbr, active, cfg)
     zero = jnp.zeros((), dtype)
+    coarse = (None if cfg.preconditioner == "jacobi"
+              else ppe.stale_coarse_level(n, cfg.coarse_capacity, dtype))
     return cfg, ParticleState(
         position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
         pnd=pnd, pnd_prev=pnd, surface=jnp.full(n, Surface.INNER, jnp.int8),
         kind=jnp.asarray(kind, jnp.int8), active=active, time=zero, step=jnp.int32(0),
         status=jnp.int32(0), nbr=nbr, cg_iterations=jnp.int32(0), cg_residual=zero,
-        courant=zero)
+        courant=zero, coarse=coarse)
 
 
 @functools.partial(jax.jit, static_argnames="cfg")

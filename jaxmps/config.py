@@ -70,7 +70,9 @@ class StaticConfig:
         for small ones (cases pack above 10,000 particles; ``benchmarks/README.md``).
       coarse_cell: aggregate size of the two-level preconditioner, in units of l0.
       coarse_capacity: number of coarse unknowns (occupied aggregates) it can hold (the coarse
-        matrix is dense: its Cholesky factorisation costs ~capacity^3 / 3 flops per step).
+        matrix is dense: inverting it costs ~capacity^3 flops at each refresh).
+      coarse_refresh: pressure solves between rebuilds of the coarse level
+        (:func:`jaxmps.ppe.refresh`); 1 rebuilds it at every step.
       motions: prescribed wall motions (:class:`jaxmps.wavemaker.Motion` strategies, e.g. a
         piston paddle); empty for fixed walls, which leaves the step exactly as before.
       solid: the elastic body (:class:`jaxmps.elastic.SolidModel`: slots, sub-steps, plane,
@@ -105,6 +107,7 @@ class StaticConfig:
     ppe_pack: bool = True
     coarse_cell: float = 4.0
     coarse_capacity: int = 256
+    coarse_refresh: int = 8
     dim: int = 2
     motions: tuple = ()
     solid: Any = None

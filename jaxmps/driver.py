@@ -278,13 +278,15 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     cfg = case.cfg.replace(max_neighbors=ck["max_neighbors"], cell_capacity=ck["cell_capacity"])
     arr = ck["state"]
     from .elastic import SolidState
+    from .ppe import CoarseLevel
 
     def nested(name, cls):  # the inverse of io.state_arrays' "name.field" flattening
         fields = {k[len(name) + 1:]: jnp.asarray(v) for k, v in arr.items()
                   if k.startswith(name + ".")}
         return cls(**fields) if fields else None
 
-    state = ParticleState(nbr=nested("nbr", NeighborList), solid=nested("solid", SolidState), **{
+    state = ParticleState(nbr=nested("nbr", NeighborList), solid=nested("solid", SolidState),
+                          coarse=nested("coarse", CoarseLevel), **{
         k: jnp.asarray(v) for k, v in arr.items() if "." not in k})
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])

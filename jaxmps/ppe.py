@@ -177,59 +177,163 @@ def jacobi(system: PPESystem):
     return lambda r: inv_diag * r
 
 
+def coarse_cells(position, inner, cell: float, lo, shape):
+    """Coarse-grid cell of every inner row, (N,) int32: the square cell of side ``cell`` (m) it
+    lies in, numbered ``cx + shape[0] * cy``; non-inner rows get ``shape[0] * shape[1]``."""
+    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
+    c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
+    return jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], shape[0] * shape[1]).astype(jnp.int32)
+
+
+def cell_numbering(cells, n_cells: int, capacity: int):
+    """Aggregate number of every coarse cell, ((n_cells + 1,) int32, n_occupied () int32): the
+    cells that hold a row are numbered 0, 1, ... in grid order (a scan over the occupancy, no
+    sort); empty cells, cells beyond ``capacity`` and the "none" cell ``n_cells`` get
+    ``capacity`` (no coarse correction)."""
+    occupied = jnp.zeros(n_cells + 1, jnp.int32).at[cells].set(1)[:n_cells]
+    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
+    rank = jnp.where((occupied > 0) & (rank < capacity), rank, capacity)
+    return jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)]).astype(jnp.int32), \
+        jnp.sum(occupied)
+
+
 def aggregates(position, inner, cell: float, lo, shape, capacity: int):
-    """Aggregate index of every inner row: the square cell of side ``cell`` (m) it lies in,
-    numbered compactly among occupied cells (a scan over the coarse grid's occupancy, no sort).
-    Non-inner rows (and cells beyond ``capacity``) get index ``capacity`` (no coarse
-    correction: the preconditioner stays symmetric positive definite, only weaker).
+    """Aggregate index of every inner row: its coarse cell (:func:`coarse_cells`) numbered
+    compactly among the occupied ones (:func:`cell_numbering`). Non-inner rows (and cells
+    beyond ``capacity``) get index ``capacity`` (no coarse correction: the preconditioner stays
+    symmetric positive definite, only weaker).
 
     Returns:
       (agg (N,) int32, n_occupied () int32).
     """
-    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
-    c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
-    big = shape[0] * shape[1]
-    raw = jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], big)
-    occupied = jnp.zeros(big + 1, jnp.int32).at[raw].set(1)[:big]
-    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
-    agg = jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw]
-    agg = jnp.where(inner & (agg < capacity), agg, capacity).astype(jnp.int32)
-    return agg, jnp.sum(occupied)
+    cells = coarse_cells(position, inner, cell, lo, shape)
+    numbering, n_occ = cell_numbering(cells, shape[0] * shape[1], capacity)
+    return numbering[cells], n_occ
 
 
-def two_level(system: PPESystem, agg: jax.Array, capacity: int, omega: float = 2.0 / 3.0,
-              additive: bool = False):
-    """Symmetric two-level preconditioner: damped-Jacobi pre-smoothing, an exact coarse
-    correction on aggregates (piecewise-constant prolongation P, coarse matrix P^T A P
-    inverted through its Cholesky factor), damped-Jacobi post-smoothing (``performance.md``: the iteration
-    count then barely grows with resolution). Costs two extra matvecs per CG iteration.
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class CoarseLevel:
+    """The coarse level of the two-level preconditioners, kept from step to step.
 
-    Args:
-      agg: (N,) aggregate index per row (``capacity`` = none), from :func:`aggregates`.
-      capacity: number of coarse unknowns (static).
-      omega: Jacobi damping; < 2 / lambda_max(D^-1 A) keeps M positive definite
-        (lambda_max <= 2 for this diagonally dominant A).
+    Attributes:
+      agg: (N,) int32 aggregate of each row when the level was built (:func:`aggregates`;
+        ``capacity`` = none).
+      inverse: (nc, nc) explicit inverse of the coarse matrix P^T A P then, kg/m (the units of
+        A^-1).
+      age: () int32 pressure solves preconditioned with it so far.
+      uncovered: () int32 unknowns without an aggregate when it was built (cells beyond the
+        capacity).
+
+    A particle keeps its aggregate while the level is kept, and rows that are not unknowns now
+    drop out (they are identity rows), so P stays the prolongation the coarse matrix was built
+    with; only the matrix is from an earlier step. Any piecewise-constant P and any symmetric
+    positive-definite coarse matrix give a symmetric positive-definite preconditioner: a kept
+    level only weakens it, and CG still converges to the same tolerance. (Mapping today's rows
+    through the kept cell numbering instead puts rows into aggregates whose coarse matrix never
+    saw them: on the dam break at dx 0.01, 32.7 CG iterations a step against 31.1 this way.)
+    Applying the explicit inverse is one dense (nc, nc) product per CG iteration, ~5x faster on
+    a CPU than the two triangular solves of a Cholesky factor (nc = 304: 11 against 57 us);
+    building it costs about two factorisations, which the refresh interval amortises.
     """
+
+    agg: jax.Array
+    inverse: jax.Array
+    age: jax.Array
+    uncovered: jax.Array
+
+
+#: a kept coarse level is rebuilt early when the unknowns outside its aggregates grew by more than
+#: this fraction of the unknowns (:func:`refresh`). On the dam break at dx 0.01 BP's free-surface
+#: flags change fast: kept for 8 steps its level cost 38.1 CG iterations a step against 28.8 when
+#: rebuilt every step; with this rule 33.1 (a 1 % threshold rebuilds so often that the step is
+#: slower than rebuilding every step). IP1's and IP2's flags change slowly: the rule never fires.
+STALE_FRACTION = 0.03
+
+
+def coarse_matrix(system: PPESystem, agg: jax.Array, capacity: int) -> jax.Array:
+    """P^T A P, (capacity, capacity) m/kg, for the aggregates ``agg`` (from :func:`aggregates`);
+    empty aggregates get a unit diagonal so that the matrix stays invertible."""
     nc = capacity
-    inv_d = omega / system.diag
     jagg = gather(agg, system.idx, nc)
     ac = jnp.zeros((nc + 1, nc + 1), system.diag.dtype)
     ac = ac.at[agg, agg].add(jnp.where(system.inner, system.diag, 0.0))
     ac = ac.at[jnp.broadcast_to(agg[:, None], jagg.shape), jagg].add(-system.offdiag)
     ac = ac[:nc, :nc]
-    empty = jnp.diagonal(ac) <= 0
-    ac = ac + jnp.diag(jnp.where(empty, 1.0, 0.0))
-    # two triangular solves per application (an explicit inverse, cho_solve on the identity
-    # once per step, measured no faster at ~30 iterations: benchmarks/README.md)
-    chol = jnp.linalg.cholesky(ac)
+    return ac + jnp.diag(jnp.where(jnp.diagonal(ac) <= 0, 1.0, 0.0))
+
+
+def coarse_inverse(system: PPESystem, agg: jax.Array, capacity: int) -> jax.Array:
+    """(P^T A P)^-1, (capacity, capacity) kg/m, symmetric to rounding."""
+    ac = coarse_matrix(system, agg, capacity)
+    inv = jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(ac), True),
+                                     jnp.eye(capacity, dtype=ac.dtype))
+    return 0.5 * (inv + inv.T)
+
+
+def stale_coarse_level(n: int, capacity: int, dtype) -> CoarseLevel:
+    """A placeholder level for an initial state of ``n`` slots: no aggregates, and an age that
+    makes the first step build a real one (:func:`refresh`)."""
+    return CoarseLevel(agg=jnp.full((n,), capacity, jnp.int32),
+                       inverse=jnp.zeros((capacity, capacity), dtype), age=jnp.int32(2**30),
+                       uncovered=jnp.int32(0))
+
+
+def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg,
+            decide=lambda flag: flag) -> tuple[CoarseLevel, jax.Array]:
+    """The coarse level for this step's solve, and this step's aggregates.
+
+    The level is rebuilt from ``system`` at ``position`` (m, (N, 2)) once it has served
+    ``cfg.coarse_refresh`` solves, or sooner when the unknowns outside its aggregates (rows that
+    became unknowns since) grew by more than :data:`STALE_FRACTION` of today's unknowns; else it
+    is kept with its age advanced. ``decide`` turns the per-member predicate into the one the
+    ``cond`` branches on (:func:`jaxmps.neighbors.batch_any` under a named ``vmap`` axis).
+
+    Returns:
+      (level, agg): the level to keep, and this step's aggregates (the level's, with rows that
+      are not unknowns now set to ``cfg.coarse_capacity``), (N,) int32.
+    """
+    cap = cfg.coarse_capacity
+
+    def rebuild():
+        agg, _ = aggregates(position, system.inner, cfg.coarse_cell * cfg.l0, cfg.domain_lo,
+                            cfg.coarse_shape, cap)
+        return CoarseLevel(agg=agg, inverse=coarse_inverse(system, agg, cap), age=jnp.int32(0),
+                           uncovered=jnp.sum(system.inner & (agg >= cap)).astype(jnp.int32))
+
+    uncovered = jnp.sum(system.inner & (level.agg >= cap)).astype(jnp.int32)
+    need = ((level.age >= cfg.coarse_refresh)
+            | (uncovered - level.uncovered > STALE_FRACTION * jnp.sum(system.inner)))
+    level = jax.lax.cond(decide(need), rebuild, lambda: level)
+    return (dataclasses.replace(level, age=level.age + 1),
+            jnp.where(system.inner, level.agg, cap).astype(jnp.int32))
+
+
+def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: float = 2.0 / 3.0,
+              additive: bool = False):
+    """Symmetric two-level preconditioner: damped-Jacobi pre-smoothing, an exact coarse
+    correction on aggregates (piecewise-constant prolongation P, the coarse matrix P^T A P
+    applied through its explicit inverse), damped-Jacobi post-smoothing (``performance.md``: the
+    iteration count then barely grows with resolution). Costs two extra matvecs per CG
+    iteration; ``additive`` (M^-1 = D^-1 + P Ac^-1 P^T) costs none, at more iterations.
+
+    Args:
+      agg: (N,) aggregate of each row (``nc`` = none), from :func:`aggregates` or :func:`refresh`.
+      inverse: (nc, nc) inverse coarse matrix (:func:`coarse_inverse`, or a kept level's).
+      omega: Jacobi damping; < 2 / lambda_max(D^-1 A) keeps M positive definite
+        (lambda_max <= 2 for this diagonally dominant A).
+    """
+    nc = inverse.shape[0]
 
     def coarse(r):
-        y = jax.scipy.linalg.cho_solve((chol, True), jax.ops.segment_sum(r, agg, nc + 1)[:nc])
+        y = inverse @ jax.ops.segment_sum(r, agg, nc + 1)[:nc]
         return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
 
-    if additive:  # M^-1 = D^-1 + P Ac^-1 P^T: one matvec per CG iteration, more iterations
+    if additive:
         inv_full = 1.0 / system.diag
         return lambda r: inv_full * r + coarse(r)
+
+    inv_d = omega / system.diag
 
     def apply(r):
         z = inv_d * r

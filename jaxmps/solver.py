@@ -36,6 +36,7 @@ from .config import StaticConfig
 from .params import Params
 from .pressure_models import PressureModel, StepContext
 from .state import Kind, ParticleState, Status, Surface, set_status
+from .validation import ConfigError
 
 
 def _masks(state: ParticleState):
@@ -173,12 +174,23 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         if cfg.ppe_pack:
             system, packed_over = ppe.compact(system, cfg.ppe_width)
             status = set_status(status, Status.NEIGHBOR_OVERFLOW, packed_over)
-        precond = None
+        precond, coarse = None, state.coarse
         if cfg.preconditioner in ("two_level", "additive"):
             frozen = jax.lax.stop_gradient(system)
-            agg, _ = ppe.aggregates(jax.lax.stop_gradient(x_star), inner, cfg.coarse_cell * cfg.l0,
-                                    cfg.domain_lo, cfg.coarse_shape, cfg.coarse_capacity)
-            precond = ppe.two_level(frozen, agg, cfg.coarse_capacity,
+            xs = jax.lax.stop_gradient(x_star)
+            if coarse is None:  # a state made without a kept level: a fresh one every step
+                blank = ppe.stale_coarse_level(state.capacity, cfg.coarse_capacity, x.dtype)
+                level, agg = ppe.refresh(blank, frozen, xs, cfg)
+            elif coarse.inverse.shape[0] != cfg.coarse_capacity:
+                raise ConfigError(
+                    f"the state's coarse level has {coarse.inverse.shape[0]} unknowns but "
+                    f"cfg.coarse_capacity is {cfg.coarse_capacity}: build the state with this "
+                    "configuration (jaxmps.make_case), or pass state.replace(coarse=None)")
+            else:
+                level, agg = ppe.refresh(coarse, frozen, xs, cfg,
+                                         lambda flag: neighbors.batch_any(flag, cfg))
+                coarse = level
+            precond = ppe.two_level(frozen, agg, level.inverse,
                                     additive=cfg.preconditioner == "additive")
         p, iters, res = ppe.solve(system, state.pressure, cfg.cg_tol, cfg.cg_maxiter, precond)
         not_conv = ((res > cfg.cg_tol) & (iters >= cfg.cg_maxiter)) | ~jnp.isfinite(res)
@@ -243,7 +255,8 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
     return state.replace(
         position=x_new, velocity=u_out, pressure=p, active=active, solid=solid,
         pnd=pnd_new, pnd_prev=state.pnd, surface=flag.astype(jnp.int8), time=state.time + dt,
-        step=state.step + 1, status=status, nbr=nbr, cg_iterations=iters.astype(jnp.int32),
+        step=state.step + 1, status=status, nbr=nbr, coarse=coarse,
+        cg_iterations=iters.astype(jnp.int32),
         cg_residual=res.astype(state.cg_residual.dtype), courant=courant.astype(state.courant.dtype))
 
 

@@ -150,6 +150,8 @@ class ParticleState:
       cg_residual: () final relative residual |b - Ax| / |b| of the last solve.
       courant: () max|u| dt / l0 over fluid particles after the last step.
       solid: the elastic body's :class:`~jaxmps.elastic.SolidState`, or None without one.
+      coarse: the two-level preconditioner's kept :class:`~jaxmps.ppe.CoarseLevel`, or None
+        (Jacobi; or a state made by hand, for which every step builds a fresh level).
     """
 
     position: jax.Array
@@ -168,6 +170,7 @@ class ParticleState:
     cg_residual: jax.Array
     courant: jax.Array
     solid: Any = None
+    coarse: Any = None
 
     @property
     def capacity(self) -> int:

@@ -1,5 +1,7 @@
 """The matrix-free PPE equals its assembled matrix, which is symmetric positive definite, and
 the CG solve reports iterations, residual and non-convergence."""
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,6 +10,7 @@ import pytest
 from jaxmps import ppe, solver
 from jaxmps import operators as ops
 from jaxmps.pressure_models import StepContext
+from jaxmps.state import Kind
 from jaxmps.validation import ConfigError
 
 
@@ -122,12 +125,75 @@ def test_two_level_preconditioner_solves_with_fewer_iterations(system, hydro_cas
     assert np.all(np.asarray(agg)[~np.asarray(inner)] == cap)
     zero = jnp.zeros_like(sys_.rhs)
     p_j, it_j, _ = ppe.solve(sys_, zero, 1e-10, 2000)
-    pc = ppe.two_level(sys_, agg, cap, additive=additive)
+    inverse = ppe.coarse_inverse(sys_, agg, cap)
+    # the explicit inverse is the inverse of P^T A P, assembled here densely from A
+    a = ppe.dense_matrix(sys_)
+    prol = np.zeros((a.shape[0], cap + 1))
+    prol[np.arange(a.shape[0]), np.asarray(agg)] = 1.0
+    m = int(n_occ)
+    ac = (prol.T @ a @ prol)[:m, :m]
+    np.testing.assert_allclose(np.asarray(inverse)[:m, :m] @ ac, np.eye(m), atol=1e-9)
+    pc = ppe.two_level(sys_, agg, inverse, additive=additive)
     p_t, it_t, res_t = ppe.solve(sys_, zero, 1e-10, 2000, pc)
     assert float(res_t) <= 1e-10 * 1.01
     np.testing.assert_allclose(np.asarray(p_t), np.asarray(p_j), rtol=1e-6,
                                atol=1e-8 * float(jnp.max(jnp.abs(p_j))))
     assert int(it_t) < 0.6 * int(it_j)
+
+
+def test_a_kept_coarse_level_only_weakens_the_preconditioner(system, hydro_case):
+    """A coarse level kept from an earlier step (rows since turned unknowns or not, particles
+    since moved, another matrix) still preconditions CG to the same solution and tolerance,
+    nearly as well as a fresh one; :func:`ppe.refresh` rebuilds it after ``coarse_refresh``
+    solves, or sooner when too many unknowns have no aggregate."""
+    sys_, inner = system
+    cfg = hydro_case.cfg.replace(coarse_refresh=3)
+    x = hydro_case.state.position
+    cap = cfg.coarse_capacity
+    # "an earlier step": a third of the top inner row was then surface, a few free-surface rows
+    # were inner, the particles were 3 mm lower and the matrix 10 % stiffer
+    z, dx, ids = np.asarray(x[:, 1]), cfg.l0, np.arange(len(x))
+    ins, fluid = np.asarray(inner), np.asarray(hydro_case.state.kind) == Kind.FLUID
+    top = float(np.max(z[ins & fluid]))
+    top_row = ins & fluid & (z > top - 0.5 * dx)
+    above = ~ins & fluid & (np.abs(z - top - dx) < 0.5 * dx)
+    then = (ins & ~(top_row & (ids % 3 == 0))) | (above & (ids % 5 == 0))
+    assert 0 < np.sum(ins & ~then) <= ppe.STALE_FRACTION * np.sum(ins)
+    earlier = dataclasses.replace(sys_, inner=jnp.asarray(then), diag=1.1 * sys_.diag,
+                                  offdiag=1.1 * sys_.offdiag)
+    blank = ppe.stale_coarse_level(len(x), cap, x.dtype)
+    assert int(blank.age) >= cfg.coarse_refresh
+    old, _ = ppe.refresh(blank, earlier, x - jnp.array([0.0, 0.003]), cfg)
+    assert int(old.age) == 1
+    level, agg = ppe.refresh(old, sys_, x, cfg)  # kept: the old aggregates and inverse
+    assert int(level.age) == 2 and np.array_equal(level.inverse, old.inverse)
+    assert np.all(np.asarray(agg)[~np.asarray(inner)] == cap)
+    assert np.array_equal(np.asarray(agg)[then & np.asarray(inner)],
+                          np.asarray(old.agg)[then & np.asarray(inner)])
+    zero = jnp.zeros_like(sys_.rhs)
+    p_j, it_j, _ = ppe.solve(sys_, zero, 1e-10, 2000)
+    fresh, agg_f = ppe.refresh(blank, sys_, x, cfg)
+    _, it_f, _ = ppe.solve(sys_, zero, 1e-10, 2000,
+                           ppe.two_level(sys_, agg_f, fresh.inverse, additive=True))
+    p_o, it_o, res_o = ppe.solve(sys_, zero, 1e-10, 2000,
+                                 ppe.two_level(sys_, agg, level.inverse, additive=True))
+    assert float(res_o) <= 1e-10 * 1.01
+    np.testing.assert_allclose(np.asarray(p_o), np.asarray(p_j), rtol=1e-6,
+                               atol=1e-8 * float(jnp.max(jnp.abs(p_j))))
+    assert int(it_f) <= int(it_o) <= 1.2 * int(it_f) < 0.7 * int(it_j)
+    # ages: used at ages 1 and 2, rebuilt at the third solve after the build
+    level, _ = ppe.refresh(level, sys_, x, cfg)
+    assert int(level.age) == 3 and np.array_equal(level.inverse, old.inverse)
+    level, _ = ppe.refresh(level, sys_, x, cfg)
+    assert int(level.age) == 1
+    np.testing.assert_allclose(np.asarray(level.inverse), np.asarray(fresh.inverse), rtol=1e-12)
+    # rebuilt early when more of today's unknowns lie outside its aggregates: the whole top row
+    # was surface then
+    then = ins & ~top_row
+    assert np.sum(ins & ~then) > ppe.STALE_FRACTION * np.sum(ins)
+    old, _ = ppe.refresh(blank, dataclasses.replace(earlier, inner=jnp.asarray(then)), x, cfg)
+    level, agg = ppe.refresh(old, sys_, x, cfg)
+    assert int(level.age) == 1 and np.array_equal(np.asarray(agg), np.asarray(agg_f))
 
 
 def test_coarse_level_is_sized_from_the_layout_and_bounded():

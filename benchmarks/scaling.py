@@ -9,7 +9,7 @@ iteration measured alone (a fixed number of preconditioned iterations on that st
 system). Fits log-log exponents, prints a table, writes ``benchmarks/results/scaling_<model>.json``
 and a log-log plot ``scaling_<model>.png``.
 
-    python benchmarks/scaling.py [--model ip1] [--dx 0.01 0.005 0.0025 0.00125] [--float32]
+    python benchmarks/scaling.py [--model ip1] [--dx 0.01 0.005 0.0025 0.00125] [--float32] [--precond jacobi]
 
 A caveat on the phase: at fine dx the warm-up covers a shorter physical time (Δt ∝ dx), so the
 timed steps are early in the collapse at every size; the impact-phase cost at dx = 0.01 is
@@ -122,7 +122,7 @@ def main(argv=None):
     ap.add_argument("--dx", type=float, nargs="+", default=[0.01, 0.005, 0.0025, 0.00125])
     ap.add_argument("--warm", type=int, default=20, help="steps before timing (compile included)")
     ap.add_argument("--steps", type=int, default=10, help="timed steps")
-    ap.add_argument("--precond", default="jacobi", choices=("jacobi", "two_level", "additive"))
+    ap.add_argument("--precond", default="additive", choices=("jacobi", "two_level", "additive"))
     ap.add_argument("--coarse-size", type=float, default=0.04,
                     help="aggregate side of the two-level preconditioner, m (fixed in metres, so "
                          "the coarse problem keeps its size while dx shrinks)")

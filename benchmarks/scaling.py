@@ -42,7 +42,7 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
     import jaxmps
     from jaxmps import ppe, solver
 
-    extra = {} if precond == "jacobi" else {"coarse_cell": coarse_size / dx}
+    extra = {} if precond == "jacobi" or not coarse_size else {"coarse_cell": coarse_size / dx}
     case = jaxmps.make_case("dam_break", dx=dx, model=model, preconditioner=precond, **extra)
     cfg, prm = case.cfg, case.params
     t = time.perf_counter()
@@ -80,7 +80,7 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
         "simulated_time_s": float(state.time), "ms_per_step": 1e3 * wall / steps,
         "cg_iterations_per_step": iters, "ms_per_cg_iteration": it_ms,
         "ppe_width": cfg.ppe_width, "ppe_pack": cfg.ppe_pack, "coarse_cell_l0": cfg.coarse_cell,
-        "coarse_capacity": cfg.coarse_capacity, "max_neighbors": cfg.max_neighbors,
+        "coarse_capacity": cfg.coarse_capacity, "coarse_refresh": cfg.coarse_refresh, "max_neighbors": cfg.max_neighbors,
         "particle_steps_per_s": case.n_particles * steps / wall,
     }
 
@@ -123,9 +123,10 @@ def main(argv=None):
     ap.add_argument("--warm", type=int, default=20, help="steps before timing (compile included)")
     ap.add_argument("--steps", type=int, default=10, help="timed steps")
     ap.add_argument("--precond", default="additive", choices=("jacobi", "two_level", "additive"))
-    ap.add_argument("--coarse-size", type=float, default=0.04,
+    ap.add_argument("--coarse-size", type=float, default=0.0,
                     help="aggregate side of the two-level preconditioner, m (fixed in metres, so "
-                         "the coarse problem keeps its size while dx shrinks)")
+                         "the coarse problem keeps its size while dx shrinks); 0 = the case's "
+                         "auto sizing, as a user gets it")
     ap.add_argument("--float32", action="store_true")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # child process
     ap.add_argument("--out", default=None)

@@ -87,9 +87,9 @@ SOLVER_KEYS: dict[str, Key] = {
                           description="CG preconditioner: additive = Jacobi + coarse correction on "
                                       "aggregates (default), two_level = Jacobi-smoothed multiplicative "
                                       "two-level, jacobi = diagonal only"),
-    "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns)"),
+    "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns, up to 1,280 above ~92,000 particles)"),
     "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.1x those of the initial layout)"),
-    "coarse_refresh": Key(8, type="int", lo=1, hi=1000, description="pressure solves between rebuilds of the preconditioner's coarse level (1 = every step; a kept level only weakens the preconditioner, the solve keeps its tolerance)"),
+    "coarse_refresh": Key(0, type="int", lo=0, hi=1000, description="pressure solves between rebuilds of the preconditioner's coarse level (0 = auto: 2 aggregate sides in l0, at least 8; 1 = every step; a kept level only weakens the preconditioner, the solve keeps its tolerance)"),
     "ppe_pack": Key(None, type="bool", description="pack the PPE into its Laplacian pairs once per step (default: above 10,000 particles, where the CG's many matvecs repay the packing)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
     "courant_max": Key(1.0, lo=0.0, hi=5.0, open_lo=True,
@@ -357,7 +357,6 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
         preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),
-        coarse_refresh=s["coarse_refresh"],
         ppe_pack=(len(geo.position) > PACK_ABOVE) if s["ppe_pack"] is None else s["ppe_pack"],
         out_of_domain=s["out_of_domain"], motions=geo.motions)
 
@@ -414,10 +413,14 @@ def _coarse_capacity(geo: "Geometry", cell: float) -> int:
 
 
 def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
-    """Aggregate size (l0) and coarse capacity of the two-level preconditioners. Auto size:
-    4 l0 (performance.md: 17-18 iterations whatever dx), grown by 1.25x until the coarse
-    problem holds at most 512 unknowns, since its dense Cholesky factorisation costs ~n^3/3
-    flops every step (~1 ms at n = 416 on one CPU core)."""
+    """Aggregate size (l0), coarse capacity and refresh interval of the two-level
+    preconditioners.
+
+    Auto size: 4 l0 (performance.md: 17-18 iterations whatever dx), grown by 1.25x until the
+    coarse problem holds at most :func:`coarse_unknowns_max` unknowns: its explicit inverse costs
+    ~n^3 flops at every refresh and ~n^2 per CG iteration. Auto refresh: every 2 aggregate
+    sides in l0 (8 steps at 4 l0): a particle moves ~0.1-0.2 l0 a step, so a level is rebuilt
+    after its particles moved a fraction of an aggregate."""
     if 0.0 < s["coarse_cell"] < 1.0:
         # an aggregate smaller than a spacing holds at most one particle (and a tiny one
         # overflows the cell index): no coarse correction, only cost
@@ -426,10 +429,23 @@ def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
     cell = s["coarse_cell"] or 4.0
     cap = s["coarse_capacity"] or _coarse_capacity(geo, l0 * cell)
     if not s["coarse_cell"] and not s["coarse_capacity"]:  # both auto
-        while cap > 512:
+        limit = coarse_unknowns_max(len(geo.position))
+        while cap > limit:
             cell *= 1.25
             cap = _coarse_capacity(geo, l0 * cell)
-    return {"coarse_cell": cell, "coarse_capacity": cap}
+    refresh = s["coarse_refresh"] or max(8, int(round(2 * cell)))
+    return {"coarse_cell": cell, "coarse_capacity": cap, "coarse_refresh": refresh}
+
+
+def coarse_unknowns_max(n: int) -> int:
+    """Most coarse unknowns the auto sizing allows for ``n`` particles: 512 up to ~92,000
+    particles, then n / 180 up to 1,280. Measured on the dam break at dx 0.00125 (214,428
+    particles, IP1, 8 steps after 10): 32 l0 aggregates (304 unknowns) 143 CG iterations and
+    1,257 ms/step; 16 l0 (1,056 unknowns) 79-80 iterations, 1,024 ms/step between refreshes and
+    ≈ 1.1 s per refresh (the scatter-add, factorisation and inverse), i.e. ≈ 1,060 ms/step at a
+    refresh every 32 steps. For smaller systems the refresh would cost more than the iterations
+    it saves."""
+    return int(min(1280, max(512, n / 180)))
 
 
 def _solid_model(sol: dict, values: dict):

@@ -198,16 +198,22 @@ def test_a_kept_coarse_level_only_weakens_the_preconditioner(system, hydro_case)
 
 def test_coarse_level_is_sized_from_the_layout_and_bounded():
     """Auto aggregates: 4 l0 with room for 1.1x the initial occupied cells, grown where the
-    dense coarse problem would exceed 512 unknowns; an explicit size is kept."""
+    dense coarse problem would exceed 512 unknowns (up to 1,280 for the largest systems), kept
+    for 2 aggregate sides' worth of steps (at least 8); an explicit size is kept."""
     import jaxmps
+    from jaxmps.cases import coarse_unknowns_max
 
     c = jaxmps.make_case("dam_break", dx=0.02)
     assert c.cfg.preconditioner == "additive" and c.cfg.coarse_cell == 4.0
     assert 32 <= c.cfg.coarse_capacity <= 512 and c.cfg.coarse_capacity % 16 == 0
+    assert c.cfg.coarse_refresh == 8
     fine = jaxmps.make_case("dam_break", dx=0.005)
     assert fine.cfg.coarse_cell > 4.0 and fine.cfg.coarse_capacity <= 512
-    fixed = jaxmps.make_case("dam_break", dx=0.02, coarse_cell=3.0, coarse_capacity=64)
-    assert (fixed.cfg.coarse_cell, fixed.cfg.coarse_capacity) == (3.0, 64)
+    assert fine.cfg.coarse_refresh == round(2 * fine.cfg.coarse_cell) > 8
+    assert [coarse_unknowns_max(n) for n in (4_428, 92_160, 214_428, 10**7)] == [512, 512, 1191, 1280]
+    fixed = jaxmps.make_case("dam_break", dx=0.02, coarse_cell=3.0, coarse_capacity=64,
+                             coarse_refresh=3)
+    assert (fixed.cfg.coarse_cell, fixed.cfg.coarse_capacity, fixed.cfg.coarse_refresh) == (3.0, 64, 3)
     with pytest.raises(ConfigError, match="coarse_cell"):  # 1e-300 overflowed the cell index
         jaxmps.make_case("dam_break", dx=0.04, coarse_cell=1e-300)
 

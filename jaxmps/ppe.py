@@ -20,12 +20,16 @@ wrapped in ``lax.custom_linear_solve`` so that gradients go through the adjoint 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
 
 from .neighbors import pack_rows
 from .operators import gather
+
+if TYPE_CHECKING:
+    from .config import StaticConfig
 
 
 @jax.tree_util.register_dataclass
@@ -279,7 +283,7 @@ def stale_coarse_level(n: int, capacity: int, dtype) -> CoarseLevel:
                        uncovered=jnp.int32(0))
 
 
-def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg,
+def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "StaticConfig",
             decide=lambda flag: flag) -> tuple[CoarseLevel, jax.Array]:
     """The coarse level for this step's solve, and this step's aggregates.
 

@@ -233,3 +233,15 @@ def test_blas_threads_limited_at_import():
     if get is None:
         pytest.skip("this OpenBLAS build does not report its thread count")
     assert get() == 1
+
+
+def test_a_coarse_level_that_does_not_fit_the_configuration_is_refused(hydro_case):
+    """A state whose kept coarse level was built for another coarse capacity is refused when the
+    step is traced, naming the fix; a state without one (made by hand) gets a fresh level."""
+    case = hydro_case
+    cfg = case.cfg.replace(coarse_capacity=case.cfg.coarse_capacity + 16)
+    with pytest.raises(ConfigError, match="coarse level has .* unknowns.*coarse=None"):
+        jax.eval_shape(lambda s: solver.step(s, case.params, cfg, case.model), case.state)
+    out = jax.eval_shape(lambda s: solver.step(s, case.params, cfg, case.model),
+                         case.state.replace(coarse=None))
+    assert out.coarse is None and out.pressure.shape == case.state.pressure.shape

@@ -30,6 +30,20 @@ def write_json(path: str, results: dict) -> None:
     print(f"wrote {path}")
 
 
+def run_to(chunk, state, params, t0: float, length: int):
+    """``state`` advanced by ``chunk`` (a :func:`jaxmps.solver.make_chunk` of ``length`` steps) to
+    simulated time ``t0`` (s). Exits with the status when the run fails on the way: a stopped
+    chunk takes no step, so a plain ``while time < t0`` loop would spin for ever."""
+    import jax.numpy as jnp
+
+    while float(state.time) < t0:
+        state, _ = chunk(state, params, jnp.int32(length))
+        if int(state.status):
+            raise SystemExit(f"the run to t0 = {t0:g} s stopped at t = {float(state.time):.4f} s: "
+                             f"status {int(state.status)}")
+    return state
+
+
 def ppe_system(state, cfg, prm):
     """The PPE of ``state`` as the step builds it (Laplacian weights over fluid and walls, inner
     rows from the state's surface flags, the PND as right-hand side; packed where

@@ -29,7 +29,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from _util import commit, write_json  # noqa: E402
+from _util import commit, run_to, write_json  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -48,14 +48,9 @@ def load_base(rev: str, folder: str):
 def prepare(pkg, model: str, dx: float, t0: float, length: int):
     """(scan, state at t0, params) for one version."""
     case = pkg.make_case("dam_break", dx=dx, model=model)
-    run = pkg.solver.make_chunk(case.cfg, case.model, (), 50)
-    s = case.state
-    while float(s.time) < t0 - 1e-12:
-        s, _ = run(s, case.params, jnp.int32(50))
+    s = run_to(pkg.solver.make_chunk(case.cfg, case.model, (), 50), case.state, case.params, t0, 50)
     scan = pkg.solver.make_chunk(case.cfg, case.model, (), length)
     jax.block_until_ready(scan(s, case.params, jnp.int32(length)))  # compile
-    if int(s.status):
-        raise SystemExit(f"{pkg.__name__} {model}: status {int(s.status)} at t0")
     return scan, s, case.params
 
 

@@ -24,13 +24,12 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
 from jaxmps import solver  # noqa: E402
 
-from _util import commit, write_json  # noqa: E402
+from _util import commit, run_to, write_json  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -48,12 +47,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     base = jaxmps.make_case(args.case, dx=args.dx, model=args.model)
-    run = solver.make_chunk(base.cfg, base.model, (), 50)
-    state = base.state
-    while float(state.time) < args.t0:
-        state, _ = run(state, base.params, jnp.int32(50))
-        if int(state.status):
-            raise SystemExit(f"the run to t0 stopped at t = {float(state.time):.4f} s: status {int(state.status)}")
+    state = run_to(solver.make_chunk(base.cfg, base.model, (), 50), base.state, base.params,
+                   args.t0, 50)
 
     scans, rows = {}, []
     for v in args.variants:

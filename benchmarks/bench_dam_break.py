@@ -18,7 +18,7 @@ import os
 import platform
 import time
 
-from _util import commit, ppe_system  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import commit, ppe_system, run_to  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 
 
@@ -69,11 +69,7 @@ def main(argv=None):
     state, _ = chunk(state, prm, jnp.int32(args.chunk))
     jax.block_until_ready(state)
     compile_s = time.perf_counter() - t
-    while float(state.time) < args.t0:
-        state, _ = chunk(state, prm, jnp.int32(args.chunk))
-        if int(state.status):  # a stopped chunk takes no step: do not spin
-            raise SystemExit(f"run failed before t0 at t = {float(state.time):.4f} s: "
-                             f"status {int(state.status)}")
+    state = run_to(chunk, state, prm, args.t0, args.chunk)
     iters = []
     n_chunks = max(1, args.steps // args.chunk)
     t = time.perf_counter()

@@ -181,38 +181,24 @@ def jacobi(system: PPESystem):
     return lambda r: inv_diag * r
 
 
-def coarse_cells(position, inner, cell: float, lo, shape):
-    """Coarse-grid cell of every inner row, (N,) int32: the square cell of side ``cell`` (m) it
-    lies in, numbered ``cx + shape[0] * cy``; non-inner rows get ``shape[0] * shape[1]``."""
-    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
-    c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
-    return jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], shape[0] * shape[1]).astype(jnp.int32)
-
-
-def cell_numbering(cells, n_cells: int, capacity: int):
-    """Aggregate number of every coarse cell, ((n_cells + 1,) int32, n_occupied () int32): the
-    cells that hold a row are numbered 0, 1, ... in grid order (a scan over the occupancy, no
-    sort); empty cells, cells beyond ``capacity`` and the "none" cell ``n_cells`` get
-    ``capacity`` (no coarse correction)."""
-    occupied = jnp.zeros(n_cells + 1, jnp.int32).at[cells].set(1)[:n_cells]
-    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
-    rank = jnp.where((occupied > 0) & (rank < capacity), rank, capacity)
-    return jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)]).astype(jnp.int32), \
-        jnp.sum(occupied)
-
-
 def aggregates(position, inner, cell: float, lo, shape, capacity: int):
-    """Aggregate index of every inner row: its coarse cell (:func:`coarse_cells`) numbered
-    compactly among the occupied ones (:func:`cell_numbering`). Non-inner rows (and cells
-    beyond ``capacity``) get index ``capacity`` (no coarse correction: the preconditioner stays
-    symmetric positive definite, only weaker).
+    """Aggregate index of every inner row: the square cell of side ``cell`` (m) it lies in,
+    numbered compactly among occupied cells (a scan over the coarse grid's occupancy, no sort).
+    Non-inner rows (and cells beyond ``capacity``) get index ``capacity`` (no coarse
+    correction: the preconditioner stays symmetric positive definite, only weaker).
 
     Returns:
       (agg (N,) int32, n_occupied () int32).
     """
-    cells = coarse_cells(position, inner, cell, lo, shape)
-    numbering, n_occ = cell_numbering(cells, shape[0] * shape[1], capacity)
-    return numbering[cells], n_occ
+    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
+    c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
+    big = shape[0] * shape[1]
+    raw = jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], big)
+    occupied = jnp.zeros(big + 1, jnp.int32).at[raw].set(1)[:big]
+    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
+    agg = jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw]
+    agg = jnp.where(inner & (agg < capacity), agg, capacity).astype(jnp.int32)
+    return agg, jnp.sum(occupied)
 
 
 @jax.tree_util.register_dataclass

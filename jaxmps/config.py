@@ -124,6 +124,33 @@ class StaticConfig:
         return self.r_max + self.skin * self.l0
 
     @property
+    def re_near(self) -> float:
+        """Radius of the short-range operators (PND, gradient, divergence, collisions, shifting),
+        in units of l0: the larger of re_pnd, re_grad and 1 (the collision distance's upper
+        bound, ``Params.collision_ratio`` <= 1)."""
+        return max(self.re_pnd, self.re_grad, 1.0)
+
+    @property
+    def near_cutoff(self) -> float | None:
+        """Radius of the near table, (re_near + skin) l0 in m, or None when the short-range
+        operators reach as far as the Laplacian (one table serves all)."""
+        if self.re_near >= max(self.re_pnd, self.re_grad, self.re_lap):
+            return None
+        return (self.re_near + self.skin) * self.l0
+
+    @property
+    def near_width(self) -> int:
+        """Columns of the near table (:func:`jaxmps.neighbors.build`), sized with the full table
+        so that growing ``max_neighbors`` grows it: K times the ratio of the lattice counts N0
+        at the two cutoffs, 5 % over (K = 48 at the default radii gives 28)."""
+        if self.near_cutoff is None:
+            return self.max_neighbors
+        n_near = lattice_reference(self.near_cutoff / self.l0, self.dim)["N0"]
+        n_cut = lattice_reference(self.cutoff / self.l0, self.dim)["N0"]
+        w = int(4 * math.ceil(round(1.05 * self.max_neighbors * n_near / max(n_cut, 1.0), 6) / 4))
+        return min(self.max_neighbors, max(w, 4))
+
+    @property
     def grid_shape(self) -> tuple[int, int]:
         """Number of cells per axis (cell size >= cutoff)."""
         return tuple(

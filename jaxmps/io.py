@@ -76,7 +76,8 @@ def state_arrays(state) -> dict[str, np.ndarray]:
             continue
         if dc.is_dataclass(v):
             for g in dc.fields(v):
-                out[f"{f.name}.{g.name}"] = np.asarray(getattr(v, g.name))
+                if getattr(v, g.name) is not None:
+                    out[f"{f.name}.{g.name}"] = np.asarray(getattr(v, g.name))
         else:
             out[f.name] = np.asarray(v)
     return out

@@ -9,10 +9,13 @@ Algorithm (all fixed shapes, O(N K) memory):
 2. Sort particles by cell id; the three cells of one grid row next to particle i are one
    contiguous range of the sorted order, so i's candidates are three ranges of at most M
    particles each, (N, 3 M).
-3. Keep candidates closer than the cutoff and compact them into K columns.
+3. Keep candidates closer than the cutoff and compact them into K columns, the pairs closer than
+   the near cutoff (re_near + skin) first: the first ``near_width`` columns are then the table
+   of the short-range operators (:func:`near_view`).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -20,6 +23,7 @@ import jax.numpy as jnp
 
 from .config import StaticConfig
 from .state import NeighborList, Status, set_status
+from .validation import ConfigError
 
 
 def cell_coords(position: jax.Array, cfg: StaticConfig) -> tuple[jax.Array, jax.Array]:
@@ -91,13 +95,19 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
         r2 = r2 + (pc[cand] - position[:, c:c + 1]) ** 2
     keep = (r2 < cfg.cutoff**2) & (cand != jnp.arange(n, dtype=jnp.int32)[:, None]) & active[:, None]
 
-    idx, count = pack_rows(keep, cand, k_cap, n)
-    status = set_status(status, Status.NEIGHBOR_OVERFLOW, jnp.max(count) > k_cap)
-    return NeighborList(idx=idx, ref_position=position, count=count), status
+    # the pairs within the near cutoff go first in each row: the first near_width columns are
+    # then a complete table for the short-range operators (near_view), with no second table
+    first = None if cfg.near_cutoff is None else keep & (r2 < cfg.near_cutoff**2)
+    idx, count, near_count = pack_rows(keep, cand, k_cap, n, first)
+    over = (jnp.max(count) > k_cap) | (jnp.max(near_count) > cfg.near_width)
+    status = set_status(status, Status.NEIGHBOR_OVERFLOW, over)
+    return NeighborList(idx=idx, ref_position=position, count=count,
+                        near_count=near_count), status
 
 
 def row_count(keep: jax.Array) -> jax.Array:
-    """Inclusive running count of ``keep`` along each row, (N, C) bool -> (N, C) int32.
+    """Inclusive running count of ``keep`` along each row, (N, C) bool -> (N, C) int32 (or the
+    running sum of small non-negative integer weights, exact while every sum is below 2^24).
 
     Two small matrix products instead of a scan: the row is cut into blocks of b ~ sqrt(C)
     columns, counted within each block by a (b, b) triangle of ones, and offset by the block
@@ -117,26 +127,59 @@ def row_count(keep: jax.Array) -> jax.Array:
     return (inner + offset[:, :, None]).reshape(n, m * b)[:, :c].astype(jnp.int32)
 
 
-def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill) -> tuple[jax.Array, jax.Array]:
-    """Row-wise stream compaction: the kept entries of each row, in order, in ``width`` columns.
+def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill,
+              first: jax.Array | None = None) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Row-wise stream compaction: the kept entries of each row in ``width`` columns, the entries
+    marked ``first`` before the others, each group in its original order.
 
     One flat scatter, with the entries that do not fit (and the dropped ones) sent to a spare
-    column; the running count is :func:`row_count`.
+    column; the running counts are :func:`row_count` (one call for both groups).
 
     Args:
       keep: (N, C) bool. values: (N, C) to pack. width: static output width.
       fill: value of the unused slots.
+      first: optional (N, C) bool, a subset of ``keep`` to place first.
 
     Returns:
-      ((N, width) packed values, (N,) int32 number of kept entries per row; a count above
-      ``width`` means the row did not fit).
+      ((N, width) packed values, (N,) int32 number of kept entries per row, (N,) int32 number of
+      ``first`` entries per row (all kept ones without ``first``); a count above ``width`` means
+      the row did not fit).
     """
     n = keep.shape[0]
-    csum = row_count(keep)
-    slot = jnp.minimum(jnp.where(keep, csum - 1, width), width)
+    if first is None:
+        csum = jax.lax.optimization_barrier(row_count(keep))
+        slot = csum - 1
+        n_first = csum[:, -1]
+    else:
+        # both running counts from one pass: keep + B first counts to csum + B cfirst, exact in
+        # float32 (csum <= C < B, B C < 2^24)
+        shift = max(int(keep.shape[1]).bit_length(), 1)
+        both = row_count(keep.astype(jnp.float32) + (1 << shift) * first.astype(jnp.float32))
+        both = jax.lax.optimization_barrier(both)
+        csum, cfirst = both & ((1 << shift) - 1), both >> shift
+        n_first = jnp.sum(first, axis=1, dtype=jnp.int32)
+        # first entries: their rank among the first; the others after all of the first
+        slot = jnp.where(first, cfirst - 1, n_first[:, None] + (csum - cfirst) - 1)
+    slot = jnp.minimum(jnp.where(keep, slot, width), width)
     flat = (jnp.arange(n, dtype=jnp.int32)[:, None] * (width + 1) + slot).ravel()
     out = jnp.full((n * (width + 1),), fill, values.dtype).at[flat].set(values.ravel(), mode="drop")
-    return out.reshape(n, width + 1)[:, :width], csum[:, -1]
+    return out.reshape(n, width + 1)[:, :width], csum[:, -1], n_first
+
+
+def near_view(nbr: NeighborList, cfg: StaticConfig) -> NeighborList:
+    """The table's first ``cfg.near_width`` columns, a complete table for the short-range
+    operators (every pair within re_near while the skin holds; the columns past a row's
+    ``near_count`` hold farther pairs, whose short-range weights are 0).
+
+    Raises ConfigError for a table without ``near_count`` (not made by :func:`build`), whose
+    columns are in no particular order."""
+    if nbr.near_count is None:
+        raise ConfigError("the neighbour table has no near_count: it was not made by "
+                          "jaxmps.neighbors.build; build it with neighbors.build(position, "
+                          "active, cfg, status) or take the state from jaxmps.make_case")
+    if cfg.near_width >= nbr.idx.shape[1]:
+        return nbr
+    return dataclasses.replace(nbr, idx=nbr.idx[:, :cfg.near_width])
 
 
 def needs_rebuild(nbr: NeighborList, position: jax.Array, active: jax.Array,

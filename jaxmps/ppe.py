@@ -106,7 +106,7 @@ def compact(system: PPESystem, width: int) -> tuple[PPESystem, jax.Array]:
     """
     n, k = system.idx.shape
     cols = jnp.broadcast_to(jnp.arange(k, dtype=jnp.int32), (n, k))
-    col, count = pack_rows(system.offdiag != 0, cols, width, k)  # unused slots: column k
+    col, count, _ = pack_rows(system.offdiag != 0, cols, width, k)  # unused slots: column k
     # flat positions into the tables with a zero/padding column k appended (1-D gathers: XLA's
     # CPU take_along_axis builds (N, width, 2) index tuples and is ~2x slower)
     src = col + (k + 1) * jnp.arange(n, dtype=jnp.int32)[:, None]

@@ -33,9 +33,12 @@ class StepContext:
     Attributes:
       cfg, prm: static configuration and traced parameters.
       pnd: (N,) n^k at the start of the step; pnd_prev: (N,) n^{k-1}.
-      pairs: neighbour geometry at the predicted positions r*.
-      w_pnd, w_grad, w_lap: (N, K) weights at r* (PND: all kinds; gradient and Laplacian: PPE
+      pairs: neighbour geometry at the predicted positions r* on the near table
+        (:func:`jaxmps.neighbors.near_view`: every pair within re_near, K_near columns).
+      w_pnd, w_grad: (N, K_near) weights at r* on that table (PND: all kinds; gradient: PPE
         members only).
+      w_lap: (N, K) Laplacian weights at r* on the full table (PPE members only): the PPE's,
+        not aligned with ``pairs``.
       n_star: (N,) PND at r*.
       velocity_star: (N, 2) m/s, u* after the explicit step.
       member: (N,) bool, particles that take part in the PPE (fluid, wall, structure).

@@ -141,24 +141,31 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
 
     with jax.named_scope("neighbours_star"):
         nbr, status = neighbors.update(nbr, x_star, state.active, cfg, status)
-        pairs = ops.make_pairs(x_star, nbr, state.active)
+        # the short-range operators (PND, gradient, collisions, ...) read the narrower near
+        # table; the full table's geometry is needed only after the collisions (Laplacian)
+        near_nbr = neighbors.near_view(nbr, cfg)
+        near = ops.make_pairs(x_star, near_nbr, state.active)
 
     if cfg.collision:
         with jax.named_scope("collisions"):
-            is_fluid_j = ops.gather(state.kind == Kind.FLUID, pairs.idx, False)
-            u_star, x_star = collide(pairs, u_star, x_star, fluid, is_fluid_j,
+            # collision_ratio <= 1 <= re_near (Params bounds, StaticConfig.re_near): the near
+            # table holds every colliding pair
+            is_fluid_j = ops.gather(state.kind == Kind.FLUID, near.idx, False)
+            u_star, x_star = collide(near, u_star, x_star, fluid, is_fluid_j,
                                      prm.collision_ratio * cfg.l0, prm.restitution, dt)
-            pairs = ops.make_pairs(x_star, nbr, state.active, pairs.valid)  # same table
+            near = ops.make_pairs(x_star, near_nbr, state.active, near.valid)  # same table
+    with jax.named_scope("pairs_star"):
+        pairs = ops.make_pairs(x_star, nbr, state.active)
 
     with jax.named_scope("number_density"):
         # pairs.valid already holds "j active"; the member mask is gathered once for both radii
-        w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0)
+        w_pnd = ops.weight(near, cfg.re_pnd * cfg.l0)
         n_star = ops.number_density(w_pnd)
-        member_j = ops.neighbour_mask(member, pairs)
-        w_grad = ops.weight(pairs, cfg.re_grad * cfg.l0, member_j)
-        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member_j)
+        member_j = ops.neighbour_mask(member, near)  # on the near table, like every ctx field
+        w_grad = ops.weight(near, cfg.re_grad * cfg.l0, member_j)
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, ops.neighbour_mask(member, pairs))
 
-    ctx = StepContext(cfg=cfg, prm=prm, pnd=state.pnd, pnd_prev=state.pnd_prev, pairs=pairs,
+    ctx = StepContext(cfg=cfg, prm=prm, pnd=state.pnd, pnd_prev=state.pnd_prev, pairs=near,
                       w_pnd=w_pnd, w_grad=w_grad, w_lap=w_lap, n_star=n_star,
                       velocity_star=u_star, member=member)
 
@@ -219,7 +226,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
     if cfg.shifting:
         # after the structure moved: the fluid is shifted against the walls where they now are
         with jax.named_scope("shifting"):
-            pairs_new = ops.make_pairs(x_new, nbr, state.active, pairs.valid)  # same table
+            pairs_new = ops.make_pairs(x_new, near_nbr, state.active, near.valid)  # same table
             w_sh = ops.weight(pairs_new, cfg.re_pnd * cfg.l0)
             # neither the free surface nor its neighbours move: a shifted second row would
             # push into the surface row and throw it up
@@ -231,7 +238,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             x_new, u_new = x_new + dr, u_new + du
 
     with jax.named_scope("diagnostics"):
-        pairs_new = ops.make_pairs(x_new, nbr, state.active, pairs.valid)  # same table
+        pairs_new = ops.make_pairs(x_new, near_nbr, state.active, near.valid)  # same table
         pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0))
         speed = jnp.sqrt(jnp.sum(jnp.where(fluid[:, None], u_new, 0.0) ** 2, axis=1))
         courant = jnp.max(speed) * dt / cfg.l0

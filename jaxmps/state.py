@@ -121,11 +121,17 @@ class NeighborList:
         pair closer than ``cutoff = r_max + skin`` there, so it stays complete while no particle
         has moved more than ``skin / 2``.
       count: (capacity,) int32. True neighbour count at build time (may exceed K on overflow).
+      near_count: (capacity,) int32, or None. Pairs closer than ``StaticConfig.near_cutoff`` at
+        build time: :func:`jaxmps.neighbors.build` stores them first, in columns
+        ``[0, near_count)``, so that the first ``StaticConfig.near_width`` columns are a complete
+        table for the short-range operators (:func:`jaxmps.neighbors.near_view`). None for a
+        table made by hand, which the solver refuses.
     """
 
     idx: jax.Array
     ref_position: jax.Array
     count: jax.Array
+    near_count: jax.Array | None = None
 
 
 @jax.tree_util.register_dataclass

@@ -40,6 +40,14 @@ def test_cell_list_equals_brute_force():
     got = _sets(nbr, x.shape[0])
     assert got == ref
     np.testing.assert_array_equal(np.asarray(nbr.count), [len(s) for s in ref])
+    # the pairs within the near cutoff fill each row's first near_count columns, so the first
+    # near_width columns (near_view) hold every one of them
+    near_ref = neighbors.brute_force(x, active, cfg.near_cutoff)
+    idx, n_near = np.asarray(nbr.idx), np.asarray(nbr.near_count)
+    assert [set(idx[i, :n_near[i]].tolist()) for i in range(len(ref))] == near_ref
+    assert n_near.max() <= cfg.near_width < cfg.max_neighbors
+    view = _sets(neighbors.near_view(nbr, cfg), x.shape[0])
+    assert all(near <= v <= full for near, v, full in zip(near_ref, view, ref))
 
 
 def test_neighbor_overflow_sets_bit_and_count_is_true():
@@ -112,10 +120,16 @@ def test_row_count_and_pack_rows_match_numpy(width):
     np.testing.assert_array_equal(np.asarray(neighbors.row_count(jnp.asarray(keep))),
                                   np.cumsum(keep, axis=1))
     out_w = max(1, width // 3)
-    packed, count = neighbors.pack_rows(jnp.asarray(keep), jnp.asarray(vals), out_w, -1)
-    for i in range(37):
-        kept = vals[i][keep[i]]
-        assert int(count[i]) == len(kept)
-        row = np.asarray(packed[i])
-        np.testing.assert_array_equal(row[:min(len(kept), out_w)], kept[:out_w])
-        assert np.all(row[len(kept):] == -1)
+    first = keep & (rng.random((37, width)) < 0.5)
+    for mark in (None, first):
+        packed, count, n_first = neighbors.pack_rows(
+            jnp.asarray(keep), jnp.asarray(vals), out_w, -1,
+            None if mark is None else jnp.asarray(mark))
+        for i in range(37):
+            kept = (vals[i][keep[i]] if mark is None else  # the marked ones first, both in order
+                    np.concatenate([vals[i][mark[i]], vals[i][keep[i] & ~mark[i]]]))
+            assert int(count[i]) == len(kept)
+            assert int(n_first[i]) == (len(kept) if mark is None else int(mark[i].sum()))
+            row = np.asarray(packed[i])
+            np.testing.assert_array_equal(row[:min(len(kept), out_w)], kept[:out_w])
+            assert np.all(row[len(kept):] == -1)

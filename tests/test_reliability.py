@@ -53,14 +53,38 @@ def test_killed_run_file_is_readable(killed_run):
     assert len(t) == len(v) >= 100 and np.all(np.diff(t) > 0)
 
 
-def test_resume_equals_uninterrupted_run(killed_run, capsys):
+@pytest.fixture(scope="module")
+def uninterrupted():
+    return jaxmps.simulate(jaxmps.make_case("dam_break", dx=0.04), t_end=1.0, every=10)
+
+
+def test_resume_of_a_file_without_near_counts(killed_run, uninterrupted, tmp_path):
+    """A run file from before the near-first table (no nbr.near_count) resumes: the table is
+    rebuilt where it was built, the same pairs in near-first order."""
+    old = str(tmp_path / "old.h5")
+    with h5py.File(killed_run, "r", libver="latest", swmr=True) as src, \
+            h5py.File(old, "w", libver="latest") as dst:
+        for key in src:
+            src.copy(key, dst)
+        dst.attrs.update(src.attrs)
+        for slot in ("slot0", "slot1"):
+            del dst[f"checkpoint/{slot}/nbr.near_count"]
+    jaxmps.driver.resume(old)
+    run = jaxmps.io.load(old)
+    assert run.summary["complete"] is True and run.summary["steps"] == 1000
+    # the same pairs summed in another order: rounding, grown over 900 steps of a splash
+    np.testing.assert_allclose(run.frames["position"][-1],
+                               np.asarray(uninterrupted.state.position), rtol=0, atol=1e-6)
+
+
+def test_resume_equals_uninterrupted_run(killed_run, uninterrupted, capsys):
     step = _checkpoint_step(killed_run)
     assert 100 <= step < 1000  # killed mid-run
     assert main(["run", "dam_break", "--resume", killed_run, "--quiet"]) == 0
     resumed = jaxmps.io.load(killed_run)
     assert resumed.summary["complete"] is True and resumed.summary["steps"] == 1000
     assert resumed.summary["resumed_from_step"] == step
-    ref = jaxmps.simulate(jaxmps.make_case("dam_break", dx=0.04), t_end=1.0, every=10)
+    ref = uninterrupted
     np.testing.assert_allclose(resumed.frames["position"][-1], np.asarray(ref.state.position),
                                rtol=0, atol=1e-12)
     t, v = resumed.probes["wall_pressure"]

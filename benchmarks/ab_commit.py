@@ -73,20 +73,24 @@ def main(argv=None) -> int:
             runs = {"base": prepare(base, model, args.dx, args.t0, args.length),
                     "tree": prepare(jaxmps, model, args.dx, args.t0, args.length)}
             ms = {k: [] for k in runs}
+            cpu = {k: [] for k in runs}  # CPU time of all threads: blind to time stolen by
+            # other tenants, which wall time is not
             its = {}
             for _ in range(args.reps):
                 for k, (scan, s, prm) in runs.items():
-                    t = time.perf_counter()
+                    t, c = time.perf_counter(), time.process_time()
                     s2, out = scan(s, prm, jnp.int32(args.length))
                     jax.block_until_ready(s2)
                     ms[k].append((time.perf_counter() - t) / args.length * 1e3)
+                    cpu[k].append((time.process_time() - c) / args.length * 1e3)
                     its[k] = float(np.mean(out["cg_iterations"]))
             row = {"model": model, "particles": int(runs["tree"][1].position.shape[0])}
             for k in runs:
                 row.update({f"{k}_ms_min": min(ms[k]), f"{k}_ms_median": float(np.median(ms[k])),
-                            f"{k}_cg_iterations": its[k]})
+                            f"{k}_cpu_ms_min": min(cpu[k]), f"{k}_cg_iterations": its[k]})
             row["ratio_min"] = row["tree_ms_min"] / row["base_ms_min"]
             row["ratio_median"] = row["tree_ms_median"] / row["base_ms_median"]
+            row["ratio_cpu_min"] = row["tree_cpu_ms_min"] / row["base_cpu_ms_min"]
             rows.append(row)
             print(f"{model}: base {row['base_ms_min']:.2f} ms/step, tree {row['tree_ms_min']:.2f} "
                   f"(ratio {row['ratio_min']:.3f})", flush=True)
@@ -94,12 +98,13 @@ def main(argv=None) -> int:
     print(f"\ndam_break dx {args.dx:g}, from t = {args.t0:g} s, {args.reps} alternating "
           f"{args.length}-step scans; base {args.base}, tree {commit()}")
     print("| model | base ms/step min (median) | tree ms/step min (median) | tree / base min (median) "
-          "| CG it base / tree |")
-    print("|---|---|---|---|---|")
+          "| CPU ms/step base / tree (ratio) | CG it base / tree |")
+    print("|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['model']} | {r['base_ms_min']:.2f} ({r['base_ms_median']:.2f}) | "
               f"{r['tree_ms_min']:.2f} ({r['tree_ms_median']:.2f}) | {r['ratio_min']:.3f} "
-              f"({r['ratio_median']:.3f}) | {r['base_cg_iterations']:.1f} / {r['tree_cg_iterations']:.1f} |")
+              f"({r['ratio_median']:.3f}) | {r['base_cpu_ms_min']:.2f} / {r['tree_cpu_ms_min']:.2f} "
+              f"({r['ratio_cpu_min']:.3f}) | {r['base_cg_iterations']:.1f} / {r['tree_cg_iterations']:.1f} |")
     tag = args.base.replace("/", "_").replace("~", "-")
     write_json(os.path.join(HERE, "results", f"ab_commit_{tag}.json"), {
         "benchmark": "ab_commit", "commit": commit(), "base": args.base, "jax": jax.__version__,

@@ -166,6 +166,18 @@ def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill,
     return out.reshape(n, width + 1)[:, :width], csum[:, -1], n_first
 
 
+def drop_inactive(nbr: NeighborList, active: jax.Array) -> NeighborList:
+    """The table with every pair of a particle that is no longer ``active`` turned into padding,
+    in place (the other columns keep their order, so ``near_count`` still bounds the near part).
+
+    The solver keeps the table listing only active particles (:func:`build` skips inactive
+    ones; a particle the step deactivates is dropped here), so a slot holds a real neighbour
+    iff its index is below the capacity, with no gather of ``active`` per pair."""
+    n = active.shape[0]
+    live = jnp.take(active, nbr.idx, mode="fill", fill_value=False) & active[:, None]
+    return dataclasses.replace(nbr, idx=jnp.where(live, nbr.idx, n))
+
+
 def near_view(nbr: NeighborList, cfg: StaticConfig) -> NeighborList:
     """The table's first ``cfg.near_width`` columns, a complete table for the short-range
     operators (every pair within re_near while the skin holds; the columns past a row's

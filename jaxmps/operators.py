@@ -79,7 +79,8 @@ def make_pairs(position: jax.Array, nbr: NeighborList, active: jax.Array,
     """Offsets and distances of the table's pairs at ``position`` (differentiable in position).
 
     ``valid``: the (N, K) mask of an earlier ``make_pairs`` with the same table and ``active``
-    (it does not depend on positions), to skip its gather."""
+    (it does not depend on positions), to skip its gather; for a table that lists active
+    particles only (the solver's, :func:`jaxmps.neighbors.drop_inactive`) it is ``idx < N``."""
     if valid is None:
         valid = (nbr.idx < position.shape[0]) & gather(active, nbr.idx, False) & active[:, None]
     rc = tuple(jnp.where(valid, gather(position[:, c], nbr.idx, masked=True) - position[:, c:c + 1], 0.0)

@@ -99,7 +99,10 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
 
     with jax.named_scope("neighbours_k"):
         nbr, status = neighbors.update(state.nbr, x, state.active, cfg, status)
-        pairs = ops.make_pairs(x, nbr, state.active)
+        # the table lists active particles only (built so, and drop_inactive below): a slot is
+        # a real neighbour iff its index is below N, with no gather of the active mask
+        n = state.capacity
+        pairs = ops.make_pairs(x, nbr, state.active, nbr.idx < n)
 
     structure = jnp.zeros_like(fluid)
     if cfg.solid is not None:
@@ -144,7 +147,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         # the short-range operators (PND, gradient, collisions, ...) read the narrower near
         # table; the full table's geometry is needed only after the collisions (Laplacian)
         near_nbr = neighbors.near_view(nbr, cfg)
-        near = ops.make_pairs(x_star, near_nbr, state.active)
+        near = ops.make_pairs(x_star, near_nbr, state.active, near_nbr.idx < n)
 
     if cfg.collision:
         with jax.named_scope("collisions"):
@@ -155,7 +158,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                                      prm.collision_ratio * cfg.l0, prm.restitution, dt)
             near = ops.make_pairs(x_star, near_nbr, state.active, near.valid)  # same table
     with jax.named_scope("pairs_star"):
-        pairs = ops.make_pairs(x_star, nbr, state.active)
+        pairs = ops.make_pairs(x_star, nbr, state.active, nbr.idx < n)
 
     with jax.named_scope("number_density"):
         # pairs.valid already holds "j active"; the member mask is gathered once for both radii
@@ -251,6 +254,8 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         outside = state.active & ~jnp.all((x_new >= lo) & (x_new <= hi), axis=1)
         if cfg.out_of_domain == "remove":
             active = state.active & ~outside  # splash thrown out becomes a ghost
+            nbr = jax.lax.cond(neighbors.batch_any(jnp.any(outside), cfg),
+                               lambda: neighbors.drop_inactive(nbr, active), lambda: nbr)
         else:
             active = state.active
             status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(outside))

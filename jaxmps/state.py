@@ -116,7 +116,9 @@ class NeighborList:
     """Dense padded neighbour table built from a cell list (see :mod:`jaxmps.neighbors`).
 
     Attributes:
-      idx: (capacity, K) int32. Neighbour indices; padding slots hold ``capacity``.
+      idx: (capacity, K) int32. Neighbour indices; padding slots hold ``capacity``. Only active
+        particles are listed, in rows of active particles (the build skips inactive ones and
+        the step drops those it deactivates), so a slot is a real pair iff idx < capacity.
       ref_position: (capacity, 2) m. Positions the table was built at; the table lists every
         pair closer than ``cutoff = r_max + skin`` there, so it stays complete while no particle
         has moved more than ``skin / 2``.

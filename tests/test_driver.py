@@ -114,3 +114,6 @@ def test_particles_leaving_the_domain_stop_the_run():
     assert run.summary["removed_particles"] > 0
     assert run.diagnostics["n_active"][-1] == run.diagnostics["n_active"][0] - run.summary[
         "removed_particles"]
+    # the table lists active particles only (the step drops the ones it removes)
+    idx, act = np.asarray(run.state.nbr.idx), np.asarray(run.state.active)
+    assert act[idx[idx < len(act)]].all() and np.all(idx[~act] == len(act))

@@ -50,6 +50,20 @@ def test_cell_list_equals_brute_force():
     assert all(near <= v <= full for near, v, full in zip(near_ref, view, ref))
 
 
+def test_drop_inactive_equals_a_build_without_them():
+    """Deactivated particles leave the table in place: the same pair sets as a fresh build with
+    the new mask, and the near part keeps every near pair, so idx < N marks the real pairs."""
+    x, active = _cloud()
+    cfg = _cfg()
+    nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0))
+    gone = active & (jnp.arange(600) % 7 == 0)
+    dropped = neighbors.drop_inactive(nbr, active & ~gone)
+    fresh, _ = neighbors.build(x, active & ~gone, cfg, jnp.int32(0))
+    assert _sets(dropped, 600) == _sets(fresh, 600)
+    near_ref = neighbors.brute_force(x, active & ~gone, cfg.near_cutoff)
+    assert all(near <= v for near, v in zip(near_ref, _sets(neighbors.near_view(dropped, cfg), 600)))
+
+
 def test_neighbor_overflow_sets_bit_and_count_is_true():
     x, active = _cloud()
     cfg = _cfg(max_neighbors=8)

@@ -147,7 +147,7 @@ def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill,
     """
     n = keep.shape[0]
     if first is None:
-        csum = jax.lax.optimization_barrier(row_count(keep))
+        csum = row_count(keep)
         slot = csum - 1
         n_first = csum[:, -1]
     else:
@@ -155,8 +155,9 @@ def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill,
         # float32 (csum <= C < B, B C < 2^24)
         shift = max(int(keep.shape[1]).bit_length(), 1)
         both = row_count(keep.astype(jnp.float32) + (1 << shift) * first.astype(jnp.float32))
-        both = jax.lax.optimization_barrier(both)
         csum, cfirst = both & ((1 << shift) - 1), both >> shift
+        # a row sum, not the count's last column: XLA fused that slice into the slot select
+        # and recomputed the running count per entry (the packing ~10x slower)
         n_first = jnp.sum(first, axis=1, dtype=jnp.int32)
         # first entries: their rank among the first; the others after all of the first
         slot = jnp.where(first, cfirst - 1, n_first[:, None] + (csum - cfirst) - 1)

@@ -499,8 +499,9 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     n = len(position)
     x = jnp.asarray(position, dtype)
     active = jnp.ones(n, bool)
+    kinds = jnp.asarray(kind, jnp.int8)
     while True:
-        nbr, status = _build_jit(x, active, cfg)
+        nbr, status = _build_jit(x, active, cfg, kinds)
         bits = int(status)
         if bits & ~int(GROWABLE):
             raise ConfigError("initial layout: " + "; ".join(c for c, _ in describe_status(bits)))
@@ -514,14 +515,14 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     return cfg, ParticleState(
         position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
         pnd=pnd, pnd_prev=pnd, surface=jnp.full(n, Surface.INNER, jnp.int8),
-        kind=jnp.asarray(kind, jnp.int8), active=active, time=zero, step=jnp.int32(0),
+        kind=kinds, active=active, time=zero, step=jnp.int32(0),
         status=jnp.int32(0), nbr=nbr, cg_iterations=jnp.int32(0), cg_residual=zero,
         courant=zero, coarse=coarse)
 
 
 @functools.partial(jax.jit, static_argnames="cfg")
-def _build_jit(x, active, cfg):
-    return neighbors.build(x, active, cfg, jnp.int32(0))
+def _build_jit(x, active, cfg, kind=None):
+    return neighbors.build(x, active, cfg, jnp.int32(0), kind)
 
 
 @functools.partial(jax.jit, static_argnames="cfg")
@@ -546,7 +547,8 @@ def regrow(cfg: StaticConfig, state: ParticleState, bits: int) -> tuple[StaticCo
     """Grow the capacities named by overflow ``bits`` and rebuild the table at the state's
     positions. Used by the host driver before it redoes a chunk."""
     cfg = grown(cfg, bits)
-    nbr, _ = _build_jit(state.position, state.active, cfg)
+    kind = None if state.nbr.kind is None else state.kind
+    nbr, _ = _build_jit(state.position, state.active, cfg, kind)
     return cfg, state.replace(nbr=nbr)
 
 

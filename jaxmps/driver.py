@@ -288,11 +288,12 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     state = ParticleState(nbr=nested("nbr", NeighborList), solid=nested("solid", SolidState),
                           coarse=nested("coarse", CoarseLevel), **{
         k: jnp.asarray(v) for k, v in arr.items() if "." not in k})
-    if state.nbr.near_count is None:
-        # a run file from before the near-first table: the same pairs rebuilt where the table
-        # was built, now in near-first order (results agree to rounding)
+    if state.nbr.near_count is None or state.nbr.kind is None:
+        # a run file from before the near-first table with kinds: the same pairs rebuilt where
+        # the table was built, now in near-first order (results agree to rounding)
         from .cases import _build_jit
-        state = state.replace(nbr=_build_jit(state.nbr.ref_position, state.active, cfg)[0])
+        state = state.replace(nbr=_build_jit(state.nbr.ref_position, state.active, cfg,
+                                             state.kind)[0])
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
     fr = ck["frames"]

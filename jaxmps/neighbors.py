@@ -38,7 +38,7 @@ def cell_coords(position: jax.Array, cfg: StaticConfig) -> tuple[jax.Array, jax.
 
 
 def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
-          status: jax.Array) -> tuple[NeighborList, jax.Array]:
+          status: jax.Array, kind: jax.Array | None = None) -> tuple[NeighborList, jax.Array]:
     """Build the neighbour table of every active particle.
 
     Particles are sorted by cell id ``cx + nx * cy``, so the three cells ``cx-1 .. cx+1`` of one
@@ -50,6 +50,9 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
       active: (N,) bool; inactive slots neither have nor are neighbours.
       cfg: static configuration (cutoff, capacities, domain).
       status: () int32 status bits to update.
+      kind: optional (N,) int8 :class:`~jaxmps.state.Kind` of every slot: the table then also
+        stores each neighbour's kind (``NeighborList.kind``), so the step reads the kind masks
+        of the pairs instead of gathering them.
 
     Returns:
       (nbr, status): the table (padding index N) and status with NEIGHBOR_OVERFLOW,
@@ -101,8 +104,10 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     idx, count, near_count = pack_rows(keep, cand, k_cap, n, first)
     over = (jnp.max(count) > k_cap) | (jnp.max(near_count) > cfg.near_width)
     status = set_status(status, Status.NEIGHBOR_OVERFLOW, over)
-    return NeighborList(idx=idx, ref_position=position, count=count,
-                        near_count=near_count), status
+    kinds = None if kind is None else jnp.take(kind.astype(jnp.int8), idx, mode="fill",
+                                               fill_value=-1)
+    return NeighborList(idx=idx, ref_position=position, count=count, near_count=near_count,
+                        kind=kinds), status
 
 
 def row_count(keep: jax.Array) -> jax.Array:
@@ -176,7 +181,8 @@ def drop_inactive(nbr: NeighborList, active: jax.Array) -> NeighborList:
     iff its index is below the capacity, with no gather of ``active`` per pair."""
     n = active.shape[0]
     live = jnp.take(active, nbr.idx, mode="fill", fill_value=False) & active[:, None]
-    return dataclasses.replace(nbr, idx=jnp.where(live, nbr.idx, n))
+    kind = None if nbr.kind is None else jnp.where(live, nbr.kind, jnp.int8(-1))
+    return dataclasses.replace(nbr, idx=jnp.where(live, nbr.idx, n), kind=kind)
 
 
 def near_view(nbr: NeighborList, cfg: StaticConfig) -> NeighborList:
@@ -192,7 +198,9 @@ def near_view(nbr: NeighborList, cfg: StaticConfig) -> NeighborList:
                           "active, cfg, status) or take the state from jaxmps.make_case")
     if cfg.near_width >= nbr.idx.shape[1]:
         return nbr
-    return dataclasses.replace(nbr, idx=nbr.idx[:, :cfg.near_width])
+    k = cfg.near_width
+    return dataclasses.replace(nbr, idx=nbr.idx[:, :k],
+                               kind=None if nbr.kind is None else nbr.kind[:, :k])
 
 
 def needs_rebuild(nbr: NeighborList, position: jax.Array, active: jax.Array,
@@ -212,7 +220,7 @@ def batch_any(flag: jax.Array, cfg: StaticConfig) -> jax.Array:
 
 
 def update(nbr: NeighborList, position: jax.Array, active: jax.Array, cfg: StaticConfig,
-           status: jax.Array) -> tuple[NeighborList, jax.Array]:
+           status: jax.Array, kind: jax.Array | None = None) -> tuple[NeighborList, jax.Array]:
     """Rebuild the table only if it may have become incomplete (Verlet-skin criterion).
 
     Under a named ``vmap`` axis (``cfg.batch_axis``) every member rebuilds when any member needs
@@ -220,9 +228,10 @@ def update(nbr: NeighborList, position: jax.Array, active: jax.Array, cfg: Stati
     every member at every step. An early rebuild gives the same neighbour set (the skin holds),
     possibly in another order: results agree to rounding."""
     need = batch_any(needs_rebuild(nbr, position, active, cfg), cfg)
+    kind = kind if nbr.kind is not None else None  # a table keeps its form
     return jax.lax.cond(
         need,
-        lambda: build(position, active, cfg, status),
+        lambda: build(position, active, cfg, status, kind),
         lambda: (nbr, status),
     )
 

@@ -98,7 +98,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
     gravity = jnp.stack([prm.gx, prm.gz])
 
     with jax.named_scope("neighbours_k"):
-        nbr, status = neighbors.update(state.nbr, x, state.active, cfg, status)
+        nbr, status = neighbors.update(state.nbr, x, state.active, cfg, status, state.kind)
         # the table lists active particles only (built so, and drop_inactive below): a slot is
         # a real neighbour iff its index is below N, with no gather of the active mask
         n = state.capacity
@@ -123,8 +123,13 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                 moving = moving | body
                 u = jnp.where(body[:, None], motion.velocity(state.time, prm).astype(u.dtype), u)
 
+    def member_j(table, on):  # (N, K) bool: neighbour j is a PPE member, from stored kinds
+        if table.kind is None or cfg.solid is not None:  # wet structure: a per-step mask
+            return ops.neighbour_mask(member, on)
+        return (table.kind == Kind.FLUID) | (table.kind == Kind.WALL)
+
     with jax.named_scope("explicit_forces"):
-        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, ops.neighbour_mask(member, pairs))
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member_j(nbr, pairs))
         visc = ops.laplacian(pairs, w_lap, u, cfg.n0_lap, cfg.lam, cfg.dim)
         acc = jnp.where(fluid[:, None], gravity + prm.nu * visc, 0.0)
 
@@ -143,7 +148,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             u_wall_new = u_star
 
     with jax.named_scope("neighbours_star"):
-        nbr, status = neighbors.update(nbr, x_star, state.active, cfg, status)
+        nbr, status = neighbors.update(nbr, x_star, state.active, cfg, status, state.kind)
         # the short-range operators (PND, gradient, collisions, ...) read the narrower near
         # table; the full table's geometry is needed only after the collisions (Laplacian)
         near_nbr = neighbors.near_view(nbr, cfg)
@@ -153,7 +158,8 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         with jax.named_scope("collisions"):
             # collision_ratio <= 1 <= re_near (Params bounds, StaticConfig.re_near): the near
             # table holds every colliding pair
-            is_fluid_j = ops.gather(state.kind == Kind.FLUID, near.idx, False)
+            is_fluid_j = (ops.gather(state.kind == Kind.FLUID, near.idx, False)
+                          if near_nbr.kind is None else near_nbr.kind == Kind.FLUID)
             u_star, x_star = collide(near, u_star, x_star, fluid, is_fluid_j,
                                      prm.collision_ratio * cfg.l0, prm.restitution, dt)
             near = ops.make_pairs(x_star, near_nbr, state.active, near.valid)  # same table
@@ -164,9 +170,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         # pairs.valid already holds "j active"; the member mask is gathered once for both radii
         w_pnd = ops.weight(near, cfg.re_pnd * cfg.l0)
         n_star = ops.number_density(w_pnd)
-        member_j = ops.neighbour_mask(member, near)  # on the near table, like every ctx field
-        w_grad = ops.weight(near, cfg.re_grad * cfg.l0, member_j)
-        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, ops.neighbour_mask(member, pairs))
+        member_near = member_j(near_nbr, near)  # on the near table, like every ctx field
+        w_grad = ops.weight(near, cfg.re_grad * cfg.l0, member_near)
+        w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member_j(nbr, pairs))
 
     ctx = StepContext(cfg=cfg, prm=prm, pnd=state.pnd, pnd_prev=state.pnd_prev, pairs=near,
                       w_pnd=w_pnd, w_grad=w_grad, w_lap=w_lap, n_star=n_star,
@@ -236,7 +242,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             near_free = jnp.any((w_sh > 0) & ops.neighbour_mask(free, pairs_new), axis=1)
             dr, du = shifting.shift(
                 pairs_new, w_sh, u_new, fluid & ~free & ~near_free,
-                member_j, prm.shift, cfg.l0, cfg.n0_pnd,  # same table: the mask of r* holds
+                member_near, prm.shift, cfg.l0, cfg.n0_pnd,  # same table: the mask of r* holds
                 cfg.n0_grad, cfg.re_grad, cfg.dim)
             x_new, u_new = x_new + dr, u_new + du
 

@@ -128,12 +128,15 @@ class NeighborList:
         ``[0, near_count)``, so that the first ``StaticConfig.near_width`` columns are a complete
         table for the short-range operators (:func:`jaxmps.neighbors.near_view`). None for a
         table made by hand, which the solver refuses.
+      kind: (capacity, K) int8 :class:`Kind` of each slot's neighbour (-1 in padding), or None
+        (a table built without kinds: the step then gathers its masks).
     """
 
     idx: jax.Array
     ref_position: jax.Array
     count: jax.Array
     near_count: jax.Array | None = None
+    kind: jax.Array | None = None
 
 
 @jax.tree_util.register_dataclass

@@ -48,6 +48,12 @@ def test_cell_list_equals_brute_force():
     assert n_near.max() <= cfg.near_width < cfg.max_neighbors
     view = _sets(neighbors.near_view(nbr, cfg), x.shape[0])
     assert all(near <= v <= full for near, v, full in zip(near_ref, view, ref))
+    # built with the slots' kinds, the table stores each neighbour's kind (-1 in padding)
+    kind = jnp.asarray(np.arange(600) % 4, jnp.int8)
+    with_kind, _ = neighbors.build(x, active, cfg, jnp.int32(0), kind)
+    np.testing.assert_array_equal(np.asarray(with_kind.idx), idx)
+    np.testing.assert_array_equal(np.asarray(with_kind.kind),
+                                  np.where(idx < 600, np.arange(600)[np.minimum(idx, 599)] % 4, -1))
 
 
 def test_drop_inactive_equals_a_build_without_them():
@@ -55,11 +61,14 @@ def test_drop_inactive_equals_a_build_without_them():
     the new mask, and the near part keeps every near pair, so idx < N marks the real pairs."""
     x, active = _cloud()
     cfg = _cfg()
-    nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0))
     gone = active & (jnp.arange(600) % 7 == 0)
+    kind = jnp.asarray(np.arange(600) % 4, jnp.int8)
+    nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0), kind)
     dropped = neighbors.drop_inactive(nbr, active & ~gone)
     fresh, _ = neighbors.build(x, active & ~gone, cfg, jnp.int32(0))
     assert _sets(dropped, 600) == _sets(fresh, 600)
+    idx, kinds = np.asarray(dropped.idx), np.asarray(dropped.kind)
+    assert np.all((kinds == -1) == (idx == 600))  # the dropped slots lose their kind too
     near_ref = neighbors.brute_force(x, active & ~gone, cfg.near_cutoff)
     assert all(near <= v for near, v in zip(near_ref, _sets(neighbors.near_view(dropped, cfg), 600)))
 

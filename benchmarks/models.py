@@ -2,10 +2,12 @@
 
 Cases: the study's dam break at dx = 0.01 (timed from ``--t0-dam`` = 0.2 s, the surge and
 impact) and the reef with the elastic structure (``reef_fsi``, dx = 0.02, its sub-steps
-included; timed after ``--warm`` steps of wave generation). One process, models interleaved
-case by case, so the ratios compare like with like; writes ``benchmarks/results/models.json``.
+included; timed after ``--warm`` steps of wave generation). One process: each model is run to
+the timed window, then the models' ``--chunk``-step scans from there alternate ``--reps`` times,
+and the minimum (median beside it) is the figure, so the ratios compare like with like on a
+machine whose speed drifts; writes ``benchmarks/results/models.json``.
 
-    python benchmarks/models.py [--steps 200] [--cases dam_break reef_fsi]
+    python benchmarks/models.py [--reps 10] [--cases dam_break reef_fsi]
     python benchmarks/models.py --models bp ip1 ip2 ip2:shift=0.2   # a model with case keys
 """
 from __future__ import annotations
@@ -15,7 +17,7 @@ import json
 import os
 import time
 
-from _util import parse_variant  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import parse_variant, run_to  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SETUPS = {"dam_break": {"dx": 0.01}, "reef_fsi": {"dx": 0.02}}
@@ -26,8 +28,8 @@ def main(argv=None):
     ap.add_argument("--cases", nargs="+", default=list(SETUPS), choices=list(SETUPS))
     ap.add_argument("--models", nargs="+", default=["bp", "ip1", "ip2"],
                     help="model names, each optionally with case keys: ip2:shift=0.2,alpha=0")
-    ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--chunk", type=int, default=50)
+    ap.add_argument("--reps", type=int, default=10, help="timed chunks per model, alternating")
+    ap.add_argument("--chunk", type=int, default=20, help="steps per timed chunk")
     ap.add_argument("--warm", type=int, default=100, help="reef: steps before timing")
     ap.add_argument("--t0-dam", type=float, default=0.2)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "models.json"))
@@ -44,8 +46,8 @@ def main(argv=None):
 
     rows = []
     for name in args.cases:
-        dt = None
-        for model in args.models:
+        dt, runs = None, []
+        for model in args.models:  # build, compile and run each model to the timed window
             base, keys = parse_variant(model)
             kw = dict(SETUPS[name], model=base)
             kw.update(keys)
@@ -60,25 +62,29 @@ def main(argv=None):
             jax.block_until_ready(s)
             compile_s = time.perf_counter() - t
             t_start = args.t0_dam if name == "dam_break" else args.warm * dt
-            while float(s.time) < t_start - 0.5 * dt and not int(s.status):
-                s, _ = chunk(s, prm, jnp.int32(args.chunk))  # (a stopped chunk takes no step)
-            its = []
-            t = time.perf_counter()
-            for _ in range(max(1, args.steps // args.chunk)):
-                s, out = chunk(s, prm, jnp.int32(args.chunk))
-                its.append(np.asarray(out["cg_iterations"]))
-            jax.block_until_ready(s)
-            wall = time.perf_counter() - t
-            steps = max(1, args.steps // args.chunk) * args.chunk
+            s = run_to(chunk, s, prm, t_start - 0.5 * dt, args.chunk)
+            runs.append((model, case, chunk, s, prm, compile_s, t_start))
+        ms = {r[0]: [] for r in runs}
+        its, status = {}, {}
+        for _ in range(args.reps):  # the models alternate: each rep times every model once
+            for model, case, chunk, s, prm, *_ in runs:
+                t = time.perf_counter()
+                s2, out = chunk(s, prm, jnp.int32(args.chunk))
+                jax.block_until_ready(s2)
+                ms[model].append(1e3 * (time.perf_counter() - t) / args.chunk)
+                its[model] = float(np.mean(np.asarray(out["cg_iterations"])))
+                status[model] = int(s2.status)
+        for model, case, chunk, s, prm, compile_s, t_start in runs:
             rows.append({"case": name, "model": model, "dx": SETUPS[name]["dx"], "dt": dt,
-                         "particles": int(case.n_particles), "status": int(s.status),
+                         "particles": int(case.n_particles), "status": status[model],
                          "compile_plus_first_chunk_s": compile_s, "timed_from_s": t_start,
-                         "ms_per_step": 1e3 * wall / steps,
-                         "cg_iterations_per_step": float(np.mean(np.concatenate(its))),
+                         "ms_per_step": min(ms[model]),
+                         "ms_per_step_median": float(np.median(ms[model])),
+                         "cg_iterations_per_step": its[model],
                          "solid_substeps": case.cfg.solid.n_sub if case.cfg.solid else 0})
-            print(f"{name:10s} {model:14s} {rows[-1]['ms_per_step']:7.1f} ms/step  "
-                  f"{rows[-1]['cg_iterations_per_step']:6.1f} CG it  status {rows[-1]['status']}",
-                  flush=True)
+            print(f"{name:10s} {model:14s} {rows[-1]['ms_per_step']:7.1f} ms/step min "
+                  f"({rows[-1]['ms_per_step_median']:.1f} median)  "
+                  f"{rows[-1]['cg_iterations_per_step']:6.1f} CG it", flush=True)
     for r in rows:
         bp = next(b for b in rows if b["case"] == r["case"] and b["model"] == args.models[0])
         r["ratio_to_" + args.models[0]] = r["ms_per_step"] / bp["ms_per_step"]
@@ -87,11 +93,12 @@ def main(argv=None):
         json.dump({"jax": jax.__version__, "device": jax.devices()[0].device_kind,
                    "rows": rows}, f, indent=2)
     key = "ratio_to_" + args.models[0]
-    print(f"\n| case | model | N | Δt (s) | ms/step | CG it/step | vs {args.models[0]} |")
+    print(f"\n| case | model | N | Δt (s) | ms/step min (median) | CG it/step | vs {args.models[0]} |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['case']} | {r['model']} | {r['particles']:,} | {r['dt']:.1e} | "
-              f"{r['ms_per_step']:.1f} | {r['cg_iterations_per_step']:.0f} | {r[key]:.2f} |")
+              f"{r['ms_per_step']:.1f} ({r['ms_per_step_median']:.1f}) | "
+              f"{r['cg_iterations_per_step']:.0f} | {r[key]:.2f} |")
     print(f"wrote {args.out}")
 
 

@@ -167,7 +167,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         pairs = ops.make_pairs(x_star, nbr, state.active, nbr.idx < n)
 
     with jax.named_scope("number_density"):
-        # pairs.valid already holds "j active"; the member mask is gathered once for both radii
+        # pairs.valid already holds "j active"; the member masks come from the stored kinds
         w_pnd = ops.weight(near, cfg.re_pnd * cfg.l0)
         n_star = ops.number_density(w_pnd)
         member_near = member_j(near_nbr, near)  # on the near table, like every ctx field

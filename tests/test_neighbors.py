@@ -56,6 +56,23 @@ def test_cell_list_equals_brute_force():
                                   np.where(idx < 600, np.arange(600)[np.minimum(idx, 599)] % 4, -1))
 
 
+def test_near_view_needs_a_built_table_and_grows_with_the_full_one():
+    """A table made by hand has no near-first order: near_view refuses it and names the fix.
+    The near width is sized with max_neighbors, so the driver's regrowth grows both."""
+    from jaxmps.state import NeighborList
+    from jaxmps.validation import ConfigError
+
+    x, _ = _cloud(20)
+    cfg = _cfg(capacity=20)
+    hand = NeighborList(idx=jnp.full((20, 64), 20, jnp.int32), ref_position=x,
+                        count=jnp.zeros(20, jnp.int32))
+    with pytest.raises(ConfigError, match="neighbors.build"):
+        neighbors.near_view(hand, cfg)
+    assert cfg.near_width < cfg.max_neighbors
+    assert cfg.replace(max_neighbors=96).near_width > cfg.near_width
+    assert _cfg(re_pnd=3.1, re_grad=3.1).near_cutoff is None  # one radius: one table
+
+
 def test_drop_inactive_equals_a_build_without_them():
     """Deactivated particles leave the table in place: the same pair sets as a fresh build with
     the new mask, and the near part keeps every near pair, so idx < N marks the real pairs."""

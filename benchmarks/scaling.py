@@ -3,7 +3,8 @@
 The study's dam break refined from dx = 0.01 to 0.00125 m (≈ 4.4k → 214k particles), each case
 in its own subprocess (a fresh process per size, so memory and compile caches do not mix).
 Per size: compile + first chunk, steady ms/step over ``--steps`` steps after ``--warm`` warm-up
-steps from the release (Δt the case's Courant-scaled default, so the same number of steps is the
+steps from the release (the same steps timed ``--reps`` times from the same state, the minimum
+reported, with the CPU time of all threads beside it: blind to time stolen by other tenants) (Δt the case's Courant-scaled default, so the same number of steps is the
 same Courant history at every size), mean CG iterations per step, and the cost of one CG
 iteration measured alone (a fixed number of preconditioned iterations on that step's packed
 system). Fits log-log exponents, prints a table, writes ``benchmarks/results/scaling_<model>.json``
@@ -30,7 +31,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: str,
-        coarse_size: float) -> dict:
+        coarse_size: float, reps_timed: int = 3) -> dict:
     """Measure one size in this process."""
     import jax
 
@@ -53,10 +54,14 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
     chunk = solver.make_chunk(cfg, case.model, case.probes, steps)
     state1, _ = chunk(state, prm, jnp.int32(0))  # compile the timed chunk (no step taken)
     jax.block_until_ready(state1)
-    t = time.perf_counter()
-    state, out = chunk(state, prm, jnp.int32(steps))
-    jax.block_until_ready(state)
-    wall = time.perf_counter() - t
+    walls, cpus = [], []
+    for _ in range(reps_timed):  # the same steps from the same state: the minimum is the figure
+        t, c = time.perf_counter(), time.process_time()
+        end, out = chunk(state, prm, jnp.int32(steps))
+        jax.block_until_ready(end)
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)  # all threads; blind to time stolen by other tenants
+    state, wall, cpu = end, min(walls), min(cpus)
     if int(state.status):
         raise SystemExit(f"dx={dx}: run failed, status {int(state.status)}")
     iters = float(np.mean(np.asarray(out["cg_iterations"])))
@@ -78,6 +83,8 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
         "dtype": str(state.position.dtype), "preconditioner": precond,
         "compile_plus_warm_s": compile_s, "warm_steps": warm, "timed_steps": steps,
         "simulated_time_s": float(state.time), "ms_per_step": 1e3 * wall / steps,
+        "ms_per_step_median": 1e3 * float(np.median(walls)) / steps, "timed_reps": reps_timed,
+        "cpu_ms_per_step": 1e3 * cpu / steps,
         "cg_iterations_per_step": iters, "ms_per_cg_iteration": it_ms,
         "ppe_width": cfg.ppe_width, "ppe_pack": cfg.ppe_pack, "coarse_cell_l0": cfg.coarse_cell,
         "coarse_capacity": cfg.coarse_capacity, "coarse_refresh": cfg.coarse_refresh, "max_neighbors": cfg.max_neighbors,
@@ -122,6 +129,8 @@ def main(argv=None):
     ap.add_argument("--dx", type=float, nargs="+", default=[0.01, 0.005, 0.0025, 0.00125])
     ap.add_argument("--warm", type=int, default=20, help="steps before timing (compile included)")
     ap.add_argument("--steps", type=int, default=10, help="timed steps")
+    ap.add_argument("--reps", type=int, default=3,
+                    help="timings of the same steps per size; the minimum is reported")
     ap.add_argument("--precond", default="additive", choices=("jacobi", "two_level", "additive"))
     ap.add_argument("--coarse-size", type=float, default=0.0,
                     help="aggregate side of the two-level preconditioner, m (fixed in metres, so "
@@ -134,14 +143,14 @@ def main(argv=None):
 
     if args.one:
         print(json.dumps(one(args.dx[0], args.model, args.warm, args.steps, args.float32,
-                             args.precond, args.coarse_size)))
+                             args.precond, args.coarse_size, args.reps)))
         return None
 
     rows = []
     for dx in args.dx:
         cmd = [sys.executable, __file__, "--one", "--dx", str(dx), "--model", args.model,
                "--warm", str(args.warm), "--steps", str(args.steps), "--precond", args.precond,
-               "--coarse-size", str(args.coarse_size)]
+               "--coarse-size", str(args.coarse_size), "--reps", str(args.reps)]
         if args.float32:
             cmd.append("--float32")
         proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -158,7 +167,8 @@ def main(argv=None):
 
     n = [r["particles"] for r in rows]
     slopes = {k: fit(n, [r[k] for r in rows]) for k in
-              ("ms_per_step", "cg_iterations_per_step", "ms_per_cg_iteration")} if len(rows) > 1 else {}
+              ("ms_per_step", "cpu_ms_per_step", "cg_iterations_per_step", "ms_per_cg_iteration")
+              } if len(rows) > 1 else {}
     res = {"case": "dam_break", "model": args.model, "device": jax.devices()[0].device_kind,
            "jax": jax.__version__, "commit": commit(), "rows": rows, "loglog_slopes": slopes}
     tag = f"{args.model}{'_f32' if args.float32 else ''}{'' if args.precond == 'jacobi' else '_' + args.precond}"
@@ -168,10 +178,12 @@ def main(argv=None):
         json.dump(res, f, indent=2)
     if len(rows) > 1:
         plot(rows, out[:-5] + ".png")
-    print(f"\n| particles | dx (m) | Δt (s) | ms/step | CG it/step | ms/CG it | compile+warm (s) |")
-    print("|---|---|---|---|---|---|---|")
+    print(f"\n| particles | dx (m) | Δt (s) | ms/step min (median) | CPU ms/step | CG it/step | ms/CG it "
+          f"| compile+warm (s) |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['particles']:,} | {r['dx']:g} | {r['dt']:.3g} | {r['ms_per_step']:.1f} | "
+        print(f"| {r['particles']:,} | {r['dx']:g} | {r['dt']:.3g} | {r['ms_per_step']:.1f} "
+              f"({r['ms_per_step_median']:.1f}) | {r['cpu_ms_per_step']:.1f} | "
               f"{r['cg_iterations_per_step']:.1f} | {r['ms_per_cg_iteration']:.3f} | "
               f"{r['compile_plus_warm_s']:.1f} |")
     if slopes:

@@ -44,6 +44,28 @@ def run_to(chunk, state, params, t0: float, length: int):
     return state
 
 
+def alternate(calls: dict, reps: int, steps: int):
+    """Time every ``calls[name]()`` (a jitted scan of ``steps`` steps, returning (state, outputs))
+    once per round, ``reps`` rounds, the calls alternating so that each sees the machine's drift
+    alike. Returns ({name: wall ms/step per round}, {name: CPU ms/step per round}, {name: the last
+    outputs}); the CPU time is that of all threads, blind to time stolen by other tenants, which
+    wall time is not."""
+    import time
+
+    import jax
+
+    wall = {k: [] for k in calls}
+    cpu = {k: [] for k in calls}
+    last = {}
+    for _ in range(reps):
+        for k, call in calls.items():
+            t, c = time.perf_counter(), time.process_time()
+            last[k] = jax.block_until_ready(call())
+            wall[k].append(1e3 * (time.perf_counter() - t) / steps)
+            cpu[k].append(1e3 * (time.process_time() - c) / steps)
+    return wall, cpu, last
+
+
 def ppe_system(state, cfg, prm):
     """The PPE of ``state`` as the step builds it (Laplacian weights over fluid and walls, inner
     rows from the state's surface flags, the PND as right-hand side; packed where

@@ -20,7 +20,6 @@ import platform
 import subprocess
 import sys
 import tempfile
-import time
 
 import jax
 
@@ -29,7 +28,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from _util import commit, run_to, write_json  # noqa: E402
+from _util import alternate, commit, run_to, write_json  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -72,18 +71,10 @@ def main(argv=None) -> int:
         for model in args.models:
             runs = {"base": prepare(base, model, args.dx, args.t0, args.length),
                     "tree": prepare(jaxmps, model, args.dx, args.t0, args.length)}
-            ms = {k: [] for k in runs}
-            cpu = {k: [] for k in runs}  # CPU time of all threads: blind to time stolen by
-            # other tenants, which wall time is not
-            its = {}
-            for _ in range(args.reps):
-                for k, (scan, s, prm) in runs.items():
-                    t, c = time.perf_counter(), time.process_time()
-                    s2, out = scan(s, prm, jnp.int32(args.length))
-                    jax.block_until_ready(s2)
-                    ms[k].append((time.perf_counter() - t) / args.length * 1e3)
-                    cpu[k].append((time.process_time() - c) / args.length * 1e3)
-                    its[k] = float(np.mean(out["cg_iterations"]))
+            ms, cpu, last = alternate(
+                {k: (lambda scan=scan, s=s, prm=prm: scan(s, prm, jnp.int32(args.length)))
+                 for k, (scan, s, prm) in runs.items()}, args.reps, args.length)
+            its = {k: float(np.mean(last[k][1]["cg_iterations"])) for k in runs}
             row = {"model": model, "particles": int(runs["tree"][1].position.shape[0])}
             for k in runs:
                 row.update({f"{k}_ms_min": min(ms[k]), f"{k}_ms_median": float(np.median(ms[k])),

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 import jaxmps  # noqa: E402
 from jaxmps import solver  # noqa: E402
 
-from _util import commit, run_to, write_json  # noqa: E402
+from _util import alternate, commit, run_to, write_json  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -62,12 +62,11 @@ def main(argv=None) -> int:
         out = jax.block_until_ready(scans[v](state, case.params))
         rows.append({"variant": v, "compile_s": time.perf_counter() - t, "params": case.params,
                      "cg_iterations": float(np.mean(np.asarray(out[1]["cg_iterations"]))),
-                     "status": int(out[0].status), "ms": []})
-    for _ in range(args.reps):
-        for r in rows:
-            t = time.perf_counter()
-            jax.block_until_ready(scans[r["variant"]](state, r["params"]))
-            r["ms"].append(1e3 * (time.perf_counter() - t) / args.length)
+                     "status": int(out[0].status)})
+    ms, _, _ = alternate({i: (lambda v=r["variant"], p=r["params"]: scans[v](state, p))
+                          for i, r in enumerate(rows)}, args.reps, args.length)
+    for i, r in enumerate(rows):
+        r["ms"] = ms[i]
     print(f"{args.case} {args.model} dx {args.dx:g}, {state.position.shape[0]} particles, from t = "
           f"{float(state.time):.3f} s, {args.reps} alternating {args.length}-step scans\n"
           "| variant | ms/step min | median | / first (min) | CG it/step | compile s | status |\n"

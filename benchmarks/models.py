@@ -17,7 +17,7 @@ import json
 import os
 import time
 
-from _util import parse_variant, run_to  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import alternate, parse_variant, run_to  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SETUPS = {"dam_break": {"dx": 0.01}, "reef_fsi": {"dx": 0.02}}
@@ -64,16 +64,11 @@ def main(argv=None):
             t_start = args.t0_dam if name == "dam_break" else args.warm * dt
             s = run_to(chunk, s, prm, t_start - 0.5 * dt, args.chunk)
             runs.append((model, case, chunk, s, prm, compile_s, t_start))
-        ms = {r[0]: [] for r in runs}
-        its, status = {}, {}
-        for _ in range(args.reps):  # the models alternate: each rep times every model once
-            for model, case, chunk, s, prm, *_ in runs:
-                t = time.perf_counter()
-                s2, out = chunk(s, prm, jnp.int32(args.chunk))
-                jax.block_until_ready(s2)
-                ms[model].append(1e3 * (time.perf_counter() - t) / args.chunk)
-                its[model] = float(np.mean(np.asarray(out["cg_iterations"])))
-                status[model] = int(s2.status)
+        ms, _, last = alternate(
+            {model: (lambda chunk=chunk, s=s, prm=prm: chunk(s, prm, jnp.int32(args.chunk)))
+             for model, case, chunk, s, prm, *_ in runs}, args.reps, args.chunk)
+        its = {m: float(np.mean(np.asarray(last[m][1]["cg_iterations"]))) for m in last}
+        status = {m: int(last[m][0].status) for m in last}
         for model, case, chunk, s, prm, compile_s, t_start in runs:
             rows.append({"case": name, "model": model, "dx": SETUPS[name]["dx"], "dt": dt,
                          "particles": int(case.n_particles), "status": status[model],

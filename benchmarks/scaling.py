@@ -3,9 +3,10 @@
 The study's dam break refined from dx = 0.01 to 0.00125 m (≈ 4.4k → 214k particles), each case
 in its own subprocess (a fresh process per size, so memory and compile caches do not mix).
 Per size: compile + first chunk, steady ms/step over ``--steps`` steps after ``--warm`` warm-up
-steps from the release (the same steps timed ``--reps`` times from the same state, the minimum
-reported, with the CPU time of all threads beside it: blind to time stolen by other tenants) (Δt the case's Courant-scaled default, so the same number of steps is the
-same Courant history at every size), mean CG iterations per step, and the cost of one CG
+steps from the release (Δt the case's Courant-scaled default, so the same number of steps is the
+same Courant history at every size; the same steps are timed ``--reps`` times from the same
+state and the minimum reported, with the CPU time of all threads beside it, blind to time stolen
+by other tenants), mean CG iterations per step, and the cost of one CG
 iteration measured alone (a fixed number of preconditioned iterations on that step's packed
 system). Fits log-log exponents, prints a table, writes ``benchmarks/results/scaling_<model>.json``
 and a log-log plot ``scaling_<model>.png``.
@@ -25,7 +26,7 @@ import subprocess
 import sys
 import time
 
-from _util import commit, ppe_system  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import alternate, commit, ppe_system  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -54,14 +55,12 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
     chunk = solver.make_chunk(cfg, case.model, case.probes, steps)
     state1, _ = chunk(state, prm, jnp.int32(0))  # compile the timed chunk (no step taken)
     jax.block_until_ready(state1)
-    walls, cpus = [], []
-    for _ in range(reps_timed):  # the same steps from the same state: the minimum is the figure
-        t, c = time.perf_counter(), time.process_time()
-        end, out = chunk(state, prm, jnp.int32(steps))
-        jax.block_until_ready(end)
-        walls.append(time.perf_counter() - t)
-        cpus.append(time.process_time() - c)  # all threads; blind to time stolen by other tenants
-    state, wall, cpu = end, min(walls), min(cpus)
+    # the same steps from the same state, reps_timed times: the minimum is the figure
+    walls, cpus, last = alternate({"run": lambda: chunk(state, prm, jnp.int32(steps))},
+                                  reps_timed, steps)
+    walls, cpus = walls["run"], cpus["run"]  # ms per step
+    state, out = last["run"]
+    wall, cpu = min(walls) * steps / 1e3, min(cpus) * steps / 1e3  # s per timed chunk
     if int(state.status):
         raise SystemExit(f"dx={dx}: run failed, status {int(state.status)}")
     iters = float(np.mean(np.asarray(out["cg_iterations"])))
@@ -83,7 +82,7 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
         "dtype": str(state.position.dtype), "preconditioner": precond,
         "compile_plus_warm_s": compile_s, "warm_steps": warm, "timed_steps": steps,
         "simulated_time_s": float(state.time), "ms_per_step": 1e3 * wall / steps,
-        "ms_per_step_median": 1e3 * float(np.median(walls)) / steps, "timed_reps": reps_timed,
+        "ms_per_step_median": float(np.median(walls)), "timed_reps": reps_timed,
         "cpu_ms_per_step": 1e3 * cpu / steps,
         "cg_iterations_per_step": iters, "ms_per_cg_iteration": it_ms,
         "ppe_width": cfg.ppe_width, "ppe_pack": cfg.ppe_pack, "coarse_cell_l0": cfg.coarse_cell,

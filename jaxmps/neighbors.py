@@ -162,7 +162,7 @@ def pack_rows(keep: jax.Array, values: jax.Array, width: int, fill,
         both = row_count(keep.astype(jnp.float32) + (1 << shift) * first.astype(jnp.float32))
         csum, cfirst = both & ((1 << shift) - 1), both >> shift
         # a row sum, not the count's last column: XLA fused that slice into the slot select
-        # and recomputed the running count per entry (the packing ~10x slower)
+        # and recomputed the running count per entry (that select 8x slower)
         n_first = jnp.sum(first, axis=1, dtype=jnp.int32)
         # first entries: their rank among the first; the others after all of the first
         slot = jnp.where(first, cfirst - 1, n_first[:, None] + (csum - cfirst) - 1)

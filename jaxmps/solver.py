@@ -123,10 +123,17 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                 moving = moving | body
                 u = jnp.where(body[:, None], motion.velocity(state.time, prm).astype(u.dtype), u)
 
-    def member_j(table, on):  # (N, K) bool: neighbour j is a PPE member, from stored kinds
-        if table.kind is None or cfg.solid is not None:  # wet structure: a per-step mask
+    def kind_mask(table, on, mask, kinds):
+        """(N, K) bool mask_j of ``on``'s pairs: read from the table's stored kinds (``mask`` is
+        the slots of ``kinds``) or, for a table without them, gathered."""
+        if table.kind is None:
+            return ops.neighbour_mask(mask, on)
+        return functools.reduce(jnp.logical_or, [table.kind == k for k in kinds])
+
+    def member_j(table, on):  # neighbour j is a PPE member
+        if cfg.solid is not None:  # wet structure joins the members: a per-step mask
             return ops.neighbour_mask(member, on)
-        return (table.kind == Kind.FLUID) | (table.kind == Kind.WALL)
+        return kind_mask(table, on, member, (Kind.FLUID, Kind.WALL))
 
     with jax.named_scope("explicit_forces"):
         w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member_j(nbr, pairs))
@@ -158,8 +165,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         with jax.named_scope("collisions"):
             # collision_ratio <= 1 <= re_near (Params bounds, StaticConfig.re_near): the near
             # table holds every colliding pair
-            is_fluid_j = (ops.gather(state.kind == Kind.FLUID, near.idx, False)
-                          if near_nbr.kind is None else near_nbr.kind == Kind.FLUID)
+            is_fluid_j = kind_mask(near_nbr, near, state.kind == Kind.FLUID, (Kind.FLUID,))
             u_star, x_star = collide(near, u_star, x_star, fluid, is_fluid_j,
                                      prm.collision_ratio * cfg.l0, prm.restitution, dt)
             near = ops.make_pairs(x_star, near_nbr, state.active, near.valid)  # same table

@@ -93,7 +93,7 @@ def main(argv=None):
     t_build = _timeit(build, s.position)
     system = ppe_system(s, cfg, prm)
     mv = jax.jit(lambda p: jax.lax.fori_loop(0, 50, lambda i, q: system.matvec(q) * 1e-3 + q, p))
-    t_matvec = _timeit(mv, s.pressure, n=5) / 50
+    t_matvec = _timeit(mv, s.pressure[:cfg.rows], n=5) / 50  # the system's rows
     step1 = jax.jit(lambda s: solver.step(s, prm, cfg, case.model))
     t_step = _timeit(step1, s, n=10)
     cfg1 = cfg.replace(cg_maxiter=1)

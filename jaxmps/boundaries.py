@@ -6,6 +6,9 @@ lines x = 0, x = W and z = 0; fluid fills nodes strictly inside, so the fluid's 
 of n nodes is n * l0 wide. Wall layers carry a solved pressure; dummy layers behind them only
 complete the number density. Wall plus dummy thickness must reach the largest operator radius
 (``method.md`` §2.3).
+
+The builders return the wall particles first and the dummies after them: a case then stores its
+fixed dummies last, and they get no neighbour-table row (``StaticConfig.table_rows``).
 """
 from __future__ import annotations
 
@@ -49,12 +52,20 @@ def fluid_block(x0: float, z0: float, width: float, height: float, l0: float) ->
     return np.stack([x0 + i.ravel() * l0, z0 + j.ravel() * l0], axis=1)
 
 
+def walls_first(pos: np.ndarray, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pos, kinds) reordered so that every DUMMY comes after the other kinds, each group in
+    its original order."""
+    order = np.argsort(kinds == Kind.DUMMY, kind="stable")
+    return pos[order], kinds[order]
+
+
 def open_tank(width: float, height: float, l0: float, n_wall: int,
               n_dummy: int) -> tuple[np.ndarray, np.ndarray]:
     """Floor and two side walls of an open-topped tank with inner corners (0, 0) and (W, 0).
 
     Returns:
-      (positions (n, 2) m, kinds (n,) int8): layer k = 0 .. n_wall-1 is WALL, the rest DUMMY.
+      (positions (n, 2) m, kinds (n,) int8): layer k = 0 .. n_wall-1 is WALL, the rest DUMMY
+      (the walls first, :func:`walls_first`).
     """
     nx, nz = nodes(width, l0), nodes(height, l0)
     layers = n_wall + n_dummy
@@ -71,7 +82,7 @@ def open_tank(width: float, height: float, l0: float, n_wall: int,
     iz = np.rint(p[:, 1] / l0).astype(int)
     depth = np.maximum.reduce([-ix, ix - nx, -iz])  # layers behind the inner faces
     kinds = np.where(depth < n_wall, Kind.WALL, Kind.DUMMY).astype(np.int8)
-    return p, kinds
+    return walls_first(p, kinds)
 
 
 def solid_layers(solid: np.ndarray, n_layers: int) -> np.ndarray:
@@ -114,7 +125,7 @@ def solid_region(x_range: tuple[float, float], z_range: tuple[float, float], l0:
       is_solid: vectorised ``(x, z) -> bool`` on node coordinates, m.
 
     Returns:
-      (positions (n, 2) m, kinds (n,) int8).
+      (positions (n, 2) m, kinds (n,) int8), the walls first (:func:`walls_first`).
     """
     i = np.arange(int(round(x_range[0] / l0)), int(round(x_range[1] / l0)) + 1)
     j = np.arange(int(round(z_range[0] / l0)), int(round(z_range[1] / l0)) + 1)
@@ -124,7 +135,7 @@ def solid_region(x_range: tuple[float, float], z_range: tuple[float, float], l0:
     keep = depth >= 0
     pos = np.stack([X[keep], Z[keep]], axis=1)
     kinds = np.where(depth[keep] < n_wall, Kind.WALL, Kind.DUMMY).astype(np.int8)
-    return pos, kinds
+    return walls_first(pos, kinds)
 
 
 def reef_bed(toe: float, slope: float, rise: float, end: float | None = None):

@@ -358,7 +358,8 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
         preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),
         ppe_pack=(len(geo.position) > PACK_ABOVE) if s["ppe_pack"] is None else s["ppe_pack"],
-        out_of_domain=s["out_of_domain"], motions=geo.motions)
+        out_of_domain=s["out_of_domain"], motions=geo.motions,
+        table_rows=table_rows(geo.kind))
 
     values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
     values.update(model.defaults)
@@ -388,6 +389,18 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
                 **geo.info}
     return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
                 settings=settings, t_end=spec.t_end, overrides=dict(overrides))
+
+
+def table_rows(kind) -> int | None:
+    """The number R of leading slots that need a neighbour-table row for the slot kinds ``kind``
+    (N,): up to the last slot that is not a dummy (``StaticConfig.table_rows``; None when that is
+    every slot). The case builders store the fixed dummies last (:mod:`jaxmps.boundaries`), so
+    that they only complete their neighbours' number density and cost no row: 14 % of the dam
+    break's slots, 9 % of the flume's."""
+    kind = np.asarray(kind)
+    rows = np.flatnonzero(kind != Kind.DUMMY)
+    r = int(rows[-1]) + 1 if len(rows) else len(kind)
+    return None if r == len(kind) else r
 
 
 #: particle count above which the PPE is packed by default (``StaticConfig.ppe_pack``). Measured on
@@ -497,6 +510,10 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     from .state import GROWABLE, describe_status
 
     n = len(position)
+    if cfg.rows < n and np.any(np.asarray(kind)[cfg.rows:] != Kind.DUMMY):
+        raise ConfigError(f"cfg.table_rows = {cfg.rows}, but not every slot from there on is a "
+                          "dummy: a fluid, wall or structure particle needs a table row; use "
+                          "table_rows=jaxmps.cases.table_rows(kind)")
     x = jnp.asarray(position, dtype)
     active = jnp.ones(n, bool)
     kinds = jnp.asarray(kind, jnp.int8)
@@ -511,7 +528,7 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     pnd = _pnd_jit(x, nbr, active, cfg)
     zero = jnp.zeros((), dtype)
     coarse = (None if cfg.preconditioner == "jacobi"
-              else ppe.stale_coarse_level(n, cfg.coarse_capacity, dtype))
+              else ppe.stale_coarse_level(cfg.rows, cfg.coarse_capacity, dtype))
     return cfg, ParticleState(
         position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
         pnd=pnd, pnd_prev=pnd, surface=jnp.full(n, Surface.INNER, jnp.int8),
@@ -528,7 +545,7 @@ def _build_jit(x, active, cfg, kind=None):
 @functools.partial(jax.jit, static_argnames="cfg")
 def _pnd_jit(x, nbr, active, cfg):
     pairs = ops.make_pairs(x, nbr, active)
-    return ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0))  # valid: j active
+    return ops.number_density(ops.weight(pairs, cfg.re_pnd * cfg.l0), len(x))  # valid: j active
 
 
 def grown(cfg: StaticConfig, bits: int) -> StaticConfig:

@@ -44,6 +44,10 @@ class StaticConfig:
       skin: extra neighbour-list radius, in units of l0: the table stays valid while no particle
         has moved more than skin / 2 since it was built.
       capacity: number of particle slots N.
+      table_rows: number R of leading slots that have a row in the neighbour table (None: all
+        N). The slots from R on must be dummies: they only complete the number density of
+        their neighbours, so they cost no row in any (R, K) pass, CG matvec or table build.
+        The case builders store the fixed dummies last (:func:`jaxmps.cases.make_case` sets R).
       max_neighbors: neighbour table width K.
       cell_capacity: particles M in a row of three cells of the cell list.
       domain_lo, domain_hi: corners of the neighbour-search domain, m; leaving it is an error.
@@ -112,6 +116,12 @@ class StaticConfig:
     motions: tuple = ()
     solid: Any = None
     batch_axis: str | None = None
+    table_rows: int | None = None
+
+    @property
+    def rows(self) -> int:
+        """Slots with a neighbour-table row, R (the first R slots; the rest are dummies)."""
+        return self.capacity if self.table_rows is None else self.table_rows
 
     @property
     def r_max(self) -> float:

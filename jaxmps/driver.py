@@ -288,12 +288,22 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     state = ParticleState(nbr=nested("nbr", NeighborList), solid=nested("solid", SolidState),
                           coarse=nested("coarse", CoarseLevel), **{
         k: jnp.asarray(v) for k, v in arr.items() if "." not in k})
-    if state.nbr.near_count is None or state.nbr.kind is None:
-        # a run file from before the near-first table with kinds: the same pairs rebuilt where
-        # the table was built, now in near-first order (results agree to rounding)
+    if state.kind.shape != case.state.kind.shape or bool(jnp.any(state.kind != case.state.kind)):
+        raise RunFileError(
+            f"{path!r} stores its particles in another slot order than this jaxmps builds for "
+            f"the case (it was written by an older version, which kept dummies among the walls): "
+            "it cannot be resumed; rerun the case from t = 0")
+    if (state.nbr.near_count is None or state.nbr.kind is None
+            or state.nbr.idx.shape[0] != cfg.rows):
+        # a run file from before the near-first table with kinds (or with a row per slot): the
+        # same pairs rebuilt where the table was built (results agree to rounding)
         from .cases import _build_jit
         state = state.replace(nbr=_build_jit(state.nbr.ref_position, state.active, cfg,
                                              state.kind)[0])
+    if state.coarse is not None and state.coarse.agg.shape[0] != cfg.rows:
+        from .ppe import stale_coarse_level  # a level over other rows: the next step builds one
+        state = state.replace(coarse=stale_coarse_level(cfg.rows, cfg.coarse_capacity,
+                                                        state.position.dtype))
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
     fr = ck["frames"]

@@ -408,7 +408,7 @@ def fluid_load(ctx, pressure_model, p, grad_p, fluid, structure, coupling: str):
     vol = cfg.l0**cfg.dim
     n = p.shape[0]
     idx = ctx.pairs.idx
-    to_struct = fluid[:, None] & ops.gather(structure, idx, False)
+    to_struct = ops.row_part(fluid, idx.shape[0])[:, None] & ops.gather(structure, idx, False)
     c = pressure_model.pair_pressure(ctx, p)
     coef = jnp.where(to_struct, (cfg.dim / cfg.n0_grad) * vol * c * ctx.w_grad / ctx.pairs.r**2,
                      0.0)
@@ -420,7 +420,8 @@ def fluid_load(ctx, pressure_model, p, grad_p, fluid, structure, coupling: str):
                            jax.ops.segment_sum(fz.reshape(-1), flat, num_segments=n + 1)[:n]],
                           axis=1)
     elif coupling == "study":
-        wet = structure & (jnp.sum(ops.gather(fluid, idx, False) & (ctx.w_grad > 0), axis=1) > 0)
+        wet = structure & ops.to_slots(
+            jnp.sum(ops.gather(fluid, idx, False) & (ctx.w_grad > 0), axis=1) > 0, n, False)
         force = jnp.where(wet[:, None], -vol * grad_p, 0.0)
     else:
         raise ValueError(f"unknown coupling {coupling!r}; valid: {', '.join(COUPLINGS)}")

@@ -5,7 +5,7 @@ checked against.
 
 Solid particles sit at the centres of ``solid_dx`` cells filling the body (so its faces are the
 geometric ones); with a fluid, the structure's image on the fluid lattice (kind ``STRUCTURE``,
-the last slots of the state) follows the solid by bilinear interpolation (:mod:`jaxmps.elastic`).
+slots just before the trailing dummies) follows the solid by bilinear interpolation (:mod:`jaxmps.elastic`).
 """
 from __future__ import annotations
 
@@ -307,7 +307,9 @@ def build_reef_fsi(s) -> Geometry:
         return (x > x_lo_img) & (x < x_hi_img) & (z > bed_face - layers * l0)
 
     geo = build_solitary_wave(s, exclude=exclude)
-    start = len(geo.position)
+    # the structure's slots go before the flume's trailing dummies, which then stay last (no
+    # neighbour-table row); every slot the flume's probes name lies before them
+    start = len(geo.kind) - int(np.argmax(geo.kind[::-1] != Kind.DUMMY))
     solid, info = _structure(s, l0, face, base, T, Hs, layers * l0 - 0.5 * l0,
                              "bottom", s["solid_dx"], start, s["coupling"],
                              image_x=(col0 + np.arange(n_cols)) * l0)
@@ -317,8 +319,9 @@ def build_reef_fsi(s) -> Geometry:
                            s["plane"])["frequency"]
     solid.update(settle=s["settle"], settle_damping=4 * math.pi * f1)
     probes, pinfo = _structure_probes(solid, base, 0.02)
-    pos = np.concatenate([geo.position, image])
-    kind = np.concatenate([geo.kind, np.full(len(image), Kind.STRUCTURE, np.int8)])
+    pos = np.concatenate([geo.position[:start], image, geo.position[start:]])
+    kind = np.concatenate([geo.kind[:start], np.full(len(image), Kind.STRUCTURE, np.int8),
+                           geo.kind[start:]])
     geo.info.update(info)
     geo.info.update(pinfo)
     geo.info.update({"structure_face": face, "structure_base": base, "image_columns": n_cols})
@@ -366,11 +369,13 @@ def build_elastic_gate(s) -> Geometry:
     cols = np.unique(image[:, 0])
     zs = np.arange(int(round(top_img / l0)) + 1, boundaries.nodes(th, l0) + 1) * l0
     upper = np.stack(np.meshgrid(cols, zs, indexing="ij"), -1).reshape(-1, 2)
-    # slots: fluid, structure image (contiguous), tank walls, the rigid wall above the clamp
-    pos = np.concatenate([fluid, image, wall, upper])
+    # slots: fluid, structure image (contiguous), tank walls and the rigid wall above the clamp,
+    # the tank's dummies (last: no neighbour-table row)
+    rigid, rkinds = boundaries.walls_first(
+        np.concatenate([wall, upper]), np.concatenate([kinds, np.full(len(upper), Kind.WALL, np.int8)]))
+    pos = np.concatenate([fluid, image, rigid])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8),
-                           np.full(len(image), Kind.STRUCTURE, np.int8), kinds,
-                           np.full(len(upper), Kind.WALL, np.int8)])
+                           np.full(len(image), Kind.STRUCTURE, np.int8), rkinds])
     ref = solid["ref"]
     free_end = tuple(int(q) for q in np.nonzero(np.isclose(ref[:, 1], ref[:, 1].min()))[0])
     probes = [TipDisplacement("tip_displacement", free_end, description=(

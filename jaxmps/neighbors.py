@@ -8,7 +8,8 @@ Algorithm (all fixed shapes, O(N K) memory):
 1. Cell of each particle on a uniform grid of cell size >= cutoff over the static domain.
 2. Sort particles by cell id; the three cells of one grid row next to particle i are one
    contiguous range of the sorted order, so i's candidates are three ranges of at most M
-   particles each, (N, 3 M).
+   particles each, (R, 3 M) for the R = ``cfg.rows`` slots that have a row (the trailing
+   dummies are candidates, never rows).
 3. Keep candidates closer than the cutoff and compact them into K columns, the pairs closer than
    the near cutoff (re_near + skin) first: the first ``near_width`` columns are then the table
    of the short-range operators (:func:`near_view`).
@@ -39,7 +40,9 @@ def cell_coords(position: jax.Array, cfg: StaticConfig) -> tuple[jax.Array, jax.
 
 def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
           status: jax.Array, kind: jax.Array | None = None) -> tuple[NeighborList, jax.Array]:
-    """Build the neighbour table of every active particle.
+    """Build the neighbour table of every active particle among the first R = ``cfg.rows``
+    slots (every active particle is a candidate neighbour; the slots from R on, dummies, get no
+    row).
 
     Particles are sorted by cell id ``cx + nx * cy``, so the three cells ``cx-1 .. cx+1`` of one
     grid row are one contiguous range of the sorted order: a particle's candidates are three
@@ -55,11 +58,12 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
         of the pairs instead of gathering them.
 
     Returns:
-      (nbr, status): the table (padding index N) and status with NEIGHBOR_OVERFLOW,
+      (nbr, status): the (R, K) table (padding index N) and status with NEIGHBOR_OVERFLOW,
       CELL_OVERFLOW (a row of three cells holds more than ``cell_capacity`` particles) or
       OUT_OF_DOMAIN set where they occurred.
     """
     n = position.shape[0]
+    m = n if cfg.table_rows is None else cfg.table_rows  # rows: the first m slots
     nx, ny = cfg.grid_shape
     n_cells = nx * ny
     r_cap, k_cap = cfg.cell_capacity, cfg.max_neighbors
@@ -74,7 +78,7 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     start = jnp.searchsorted(cell[order], jnp.arange(n_cells + 1, dtype=jnp.int32),
                              side="left").astype(jnp.int32)
 
-    cx, cy = cxy[:, 0], cxy[:, 1]
+    cx, cy = cxy[:m, 0], cxy[:m, 1]
     x_lo, x_hi = jnp.maximum(cx - 1, 0), jnp.minimum(cx + 1, nx - 1)
     cand, overflow = [], jnp.zeros((), bool)
     for dy in (-1, 0, 1):
@@ -83,11 +87,11 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
         rowc = jnp.clip(row, 0, ny - 1) * nx
         lo = start[rowc + x_lo]
         hi = jnp.where(ok, start[rowc + x_hi + 1], lo)
-        overflow |= jnp.any(active & (hi - lo > r_cap))
+        overflow |= jnp.any(active[:m] & (hi - lo > r_cap))
         slots = lo[:, None] + jnp.arange(r_cap, dtype=jnp.int32)[None]
         cand.append(jnp.where(slots < hi[:, None], order[jnp.minimum(slots, n - 1)], n))
     status = set_status(status, Status.CELL_OVERFLOW, overflow)
-    cand = jnp.concatenate(cand, axis=1)  # (N, 3 R)
+    cand = jnp.concatenate(cand, axis=1)  # (m, 3 M)
 
     # inactive slots and the padding index sit at infinity, so the distance test drops them;
     # coordinates are gathered one at a time (XLA's CPU gather of (N, C, 2) rows is ~8x slower)
@@ -95,8 +99,9 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     r2 = 0.0
     for c in range(position.shape[1]):
         pc = jnp.concatenate([jnp.where(active, position[:, c], inf), inf[None]])
-        r2 = r2 + (pc[cand] - position[:, c:c + 1]) ** 2
-    keep = (r2 < cfg.cutoff**2) & (cand != jnp.arange(n, dtype=jnp.int32)[:, None]) & active[:, None]
+        r2 = r2 + (pc[cand] - position[:m, c:c + 1]) ** 2
+    keep = ((r2 < cfg.cutoff**2) & (cand != jnp.arange(m, dtype=jnp.int32)[:, None])
+            & active[:m, None])
 
     # the pairs within the near cutoff go first in each row: the first near_width columns are
     # then a complete table for the short-range operators (near_view), with no second table
@@ -179,8 +184,8 @@ def drop_inactive(nbr: NeighborList, active: jax.Array) -> NeighborList:
     The solver keeps the table listing only active particles (:func:`build` skips inactive
     ones; a particle the step deactivates is dropped here), so a slot holds a real neighbour
     iff its index is below the capacity, with no gather of ``active`` per pair."""
-    n = active.shape[0]
-    live = jnp.take(active, nbr.idx, mode="fill", fill_value=False) & active[:, None]
+    n, m = active.shape[0], nbr.idx.shape[0]
+    live = jnp.take(active, nbr.idx, mode="fill", fill_value=False) & active[:m, None]
     kind = None if nbr.kind is None else jnp.where(live, nbr.kind, jnp.int8(-1))
     return dataclasses.replace(nbr, idx=jnp.where(live, nbr.idx, n), kind=kind)
 

@@ -35,14 +35,15 @@ if TYPE_CHECKING:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class PPESystem:
-    """One step's PPE in matrix-free form.
+    """One step's PPE in matrix-free form, on the R rows of the neighbour table (the first R
+    slots: the dummies stored after them are never unknowns).
 
     Attributes:
-      idx: (N, K) neighbour indices.
-      offdiag: (N, K) coefficients c_ij for inner-inner pairs (0 elsewhere), m/kg.
-      diag: (N,) A_ii for inner rows (m/kg), 1 for the others.
-      inner: (N,) bool, row is an unknown.
-      rhs: (N,) b_i, 1/s^2 (0 on non-inner rows).
+      idx: (R, K) neighbour indices (padding and the slots from R on carry no coefficient).
+      offdiag: (R, K) coefficients c_ij for inner-inner pairs (0 elsewhere), m/kg.
+      diag: (R,) A_ii for inner rows (m/kg), 1 for the others.
+      inner: (R,) bool, row is an unknown.
+      rhs: (R,) b_i, 1/s^2 (0 on non-inner rows).
     """
 
     idx: jax.Array
@@ -52,7 +53,8 @@ class PPESystem:
     rhs: jax.Array
 
     def matvec(self, p: jax.Array) -> jax.Array:
-        """A p for a (N,) pressure vector, Pa -> 1/s^2.
+        """A p for a (R,) pressure vector, Pa -> 1/s^2 (entries of ``idx`` from R on have a
+        zero coefficient: the clamped gather reads any finite value there).
 
         Written as K column-wise multiply-adds rather than a gather followed by a row sum: XLA
         then emits one loop fusion (gathers, products and sum in one pass), while the row sum
@@ -69,20 +71,25 @@ def assemble_system(idx, w_lap, inner, member, rhs, rho, alpha, dt, a_lap,
     """Build the matrix-free PPE.
 
     Args:
-      idx: (N, K) neighbour indices.
-      w_lap: (N, K) weights at the Laplacian radius (any kinds; masked here).
-      inner: (N,) bool, rows that are unknowns.
+      idx: (R, K) neighbour indices, rows of the first R slots.
+      w_lap: (R, K) weights at the Laplacian radius (any kinds; masked here).
+      inner: (N,) bool, slots that are unknowns (none from R on).
       member: (N,) bool, particles that are part of the system (fluid and wall, not ignored).
       rhs: (N,) source b_i, 1/s^2 (used on inner rows only).
+
+    Returns:
+      the system on the R rows (:class:`PPESystem`).
       rho: density, kg/m^3; alpha: compressibility, 1/Pa; dt: time step, s.
       a_lap: 2d / (lambda n0_lap), 1/m^2.
       diag_scale: multiplier of sum_j c_ij on the diagonal (IP2's c).
     """
+    m = idx.shape[0]
     c = (a_lap / rho) * w_lap * gather(member, idx, False)
-    diag = jnp.where(inner, diag_scale * jnp.sum(c, axis=1) + alpha / dt**2, 1.0)
-    offdiag = jnp.where(inner[:, None] & gather(inner, idx, False), c, 0.0)
-    return PPESystem(idx=idx, offdiag=offdiag, diag=diag, inner=inner,
-                     rhs=jnp.where(inner, rhs, 0.0))
+    inner_i = inner[:m]
+    diag = jnp.where(inner_i, diag_scale * jnp.sum(c, axis=1) + alpha / dt**2, 1.0)
+    offdiag = jnp.where(inner_i[:, None] & gather(inner, idx, False), c, 0.0)
+    return PPESystem(idx=idx, offdiag=offdiag, diag=diag, inner=inner_i,
+                     rhs=jnp.where(inner_i, rhs[:m], 0.0))
 
 
 def compact(system: PPESystem, width: int) -> tuple[PPESystem, jax.Array]:
@@ -96,11 +103,11 @@ def compact(system: PPESystem, width: int) -> tuple[PPESystem, jax.Array]:
     packed coefficients (a gather of the original table).
 
     Args:
-      system: the assembled PPE, (N, K) tables.
+      system: the assembled PPE, (R, K) tables.
       width: static number of columns to keep.
 
     Returns:
-      (system with (N, width) tables, overflow): ``overflow`` is True when some row has more
+      (system with (R, width) tables (padding index R), overflow): ``overflow`` is True when some row has more
       than ``width`` nonzero entries (the packed system would then be wrong: the caller sets a
       status bit and the driver grows the capacity).
     """
@@ -188,7 +195,7 @@ def aggregates(position, inner, cell: float, lo, shape, capacity: int):
     correction: the preconditioner stays symmetric positive definite, only weaker).
 
     Returns:
-      (agg (N,) int32, n_occupied () int32).
+      (agg (R,) int32, n_occupied () int32).
     """
     c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
     c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
@@ -207,7 +214,7 @@ class CoarseLevel:
     """The coarse level of the two-level preconditioners, kept from step to step.
 
     Attributes:
-      agg: (N,) int32 aggregate of each row when the level was built (:func:`aggregates`;
+      agg: (R,) int32 aggregate of each table row when the level was built (:func:`aggregates`;
         ``capacity`` = none).
       inverse: (nc, nc) explicit inverse of the coarse matrix P^T A P then, kg/m (the units of
         A^-1).
@@ -262,7 +269,7 @@ def coarse_inverse(system: PPESystem, agg: jax.Array, capacity: int) -> jax.Arra
 
 
 def stale_coarse_level(n: int, capacity: int, dtype) -> CoarseLevel:
-    """A placeholder level for an initial state of ``n`` slots: no aggregates, and an age that
+    """A placeholder level for ``n`` table rows (``StaticConfig.rows``): no aggregates, and an age that
     makes the first step build a real one (:func:`refresh`)."""
     return CoarseLevel(agg=jnp.full((n,), capacity, jnp.int32),
                        inverse=jnp.zeros((capacity, capacity), dtype), age=jnp.int32(2**30),
@@ -273,7 +280,7 @@ def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "St
             decide=lambda flag: flag) -> tuple[CoarseLevel, jax.Array]:
     """The coarse level for this step's solve, and this step's aggregates.
 
-    The level is rebuilt from ``system`` at ``position`` (m, (N, 2)) once it has served
+    The level is rebuilt from ``system`` at ``position`` (m, (R, 2), the system's rows) once it has served
     ``cfg.coarse_refresh`` solves, or sooner when the unknowns outside its aggregates (rows that
     became unknowns since) grew by more than :data:`STALE_FRACTION` of today's unknowns; else it
     is kept with its age advanced. ``decide`` turns the per-member predicate into the one the
@@ -281,7 +288,7 @@ def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "St
 
     Returns:
       (level, agg): the level to keep, and this step's aggregates (the level's, with rows that
-      are not unknowns now set to ``cfg.coarse_capacity``), (N,) int32.
+      are not unknowns now set to ``cfg.coarse_capacity``), (R,) int32.
     """
     cap = cfg.coarse_capacity
 
@@ -308,7 +315,7 @@ def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: floa
     iteration; ``additive`` (M^-1 = D^-1 + P Ac^-1 P^T) costs none, at more iterations.
 
     Args:
-      agg: (N,) aggregate of each row (``nc`` = none), from :func:`aggregates` or :func:`refresh`.
+      agg: (R,) aggregate of each row (``nc`` = none), from :func:`aggregates` or :func:`refresh`.
       inverse: (nc, nc) inverse coarse matrix (:func:`coarse_inverse`, or a kept level's).
       omega: Jacobi damping; < 2 / lambda_max(D^-1 A) keeps M positive definite
         (lambda_max <= 2 for this diagonally dominant A).
@@ -338,14 +345,15 @@ def solve(system: PPESystem, x0: jax.Array, tol: float, maxiter: int, precond=No
 
     Args:
       system: the PPE of this step.
-      x0: (N,) warm start (the previous pressure), Pa; carries no gradient.
+      x0: (R,) warm start (the previous pressure of the system's rows), Pa; carries no
+        gradient.
       tol: relative residual at which to stop. Gradients are as accurate as this tolerance.
       maxiter: iteration limit.
       precond: r -> M^-1 r (default Jacobi). It only steers the iteration: no gradient flows
         through it.
 
     Returns:
-      (p, iterations, relative_residual).
+      (p (R,), iterations, relative_residual).
     """
     x0 = jax.lax.stop_gradient(jnp.where(system.inner, x0, 0.0))
     if precond is None:

@@ -34,10 +34,11 @@ class StepContext:
       cfg, prm: static configuration and traced parameters.
       pnd: (N,) n^k at the start of the step; pnd_prev: (N,) n^{k-1}.
       pairs: neighbour geometry at the predicted positions r* on the near table
-        (:func:`jaxmps.neighbors.near_view`: every pair within re_near, K_near columns).
-      w_pnd, w_grad: (N, K_near) weights at r* on that table (PND: all kinds; gradient: PPE
+        (:func:`jaxmps.neighbors.near_view`: every pair within re_near, K_near columns), with
+        rows for the first R = ``cfg.rows`` slots (per-slot fields are (N,)).
+      w_pnd, w_grad: (R, K_near) weights at r* on that table (PND: all kinds; gradient: PPE
         members only).
-      w_lap: (N, K) Laplacian weights at r* on the full table (PPE members only): the PPE's,
+      w_lap: (R, K) Laplacian weights at r* on the full table (PPE members only): the PPE's,
         not aligned with ``pairs``.
       n_star: (N,) PND at r*.
       velocity_star: (N, 2) m/s, u* after the explicit step.
@@ -110,7 +111,8 @@ class PressureModel(Strategy):
         neighbourhood). Fluid-structure coupling (:mod:`jaxmps.elastic`) exchanges the pair part,
         so the structure receives exactly what the fluid receives from it, with the sign
         flipped; on a lattice a uniform p gives exactly p per unit face."""
-        return p[:, None] + ops.gather(p, ctx.pairs.idx, masked=True)  # callers weight by w
+        p_i = ops.row_part(p, ctx.pairs.rows)
+        return p_i[:, None] + ops.gather(p, ctx.pairs.idx, masked=True)  # callers weight by w
 
 
 class BP(PressureModel):
@@ -165,7 +167,8 @@ class IP1(PressureModel):
     def _artificial_pair(self, ctx: StepContext) -> jax.Array:
         dense = jax.lax.stop_gradient(ctx.n_star) >= ctx.prm.p_art_cutoff * ctx.cfg.n0_pnd
         pa = jnp.where(dense & ctx.member, ctx.prm.p_art, 0.0)
-        return pa[:, None] + ops.gather(pa, ctx.pairs.idx, masked=True)  # weighted by w_grad
+        pa_i = ops.row_part(pa, ctx.pairs.rows)
+        return pa_i[:, None] + ops.gather(pa, ctx.pairs.idx, masked=True)  # weighted by w_grad
 
     def pressure_gradient(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         base = super().pressure_gradient(ctx, p)
@@ -202,7 +205,7 @@ class IP2(PressureModel):
     defaults = {"beta": 0.8, "collision_ratio": 0.7, "alpha": 0.0}
 
     def surface(self, ctx: StepContext) -> jax.Array:
-        count = ops.neighbour_count(jax.lax.stop_gradient(ctx.w_pnd))
+        count = ops.neighbour_count(jax.lax.stop_gradient(ctx.w_pnd), ctx.pairs.n)
         return ctx.member & (count < ctx.prm.beta * ctx.cfg.N0)
 
     def source(self, ctx: StepContext) -> jax.Array:
@@ -268,11 +271,12 @@ def centroid_check(ctx: StepContext, flagged: jax.Array) -> jax.Array:
     def check(_):
         w = jax.lax.stop_gradient(ctx.w_pnd)
         rc = [jax.lax.stop_gradient(d) for d in ctx.pairs.rc]
+        # on the table's rows; a slot without a row (a dummy) has no neighbour: kept as flagged
         wsum = jnp.sum(w, axis=1)
         o = [jnp.sum(w * d, axis=1) for d in rc]  # wsum * o_i, component by component
         offset2 = sum(oc * oc for oc in o)
         thr = ctx.prm.surface_spread * ctx.cfg.l0 * wsum  # w >= 0: |offset| > s l0 without a division
-        keep = flagged & ((offset2 > thr * thr) | (wsum <= 0))
+        keep = flagged & ops.to_slots((offset2 > thr * thr) | (wsum <= 0), ctx.pairs.n, True)
 
         def scan(keep):
             rs = ctx.prm.surface_scan * ctx.cfg.l0
@@ -281,7 +285,7 @@ def centroid_check(ctx: StepContext, flagged: jax.Array) -> jax.Array:
             # r_ij . n_i |wsum o_i| = -r_ij . (wsum o_i): compare without dividing by |o_i|
             along = -sum(d * oc[:, None] for d, oc in zip(rc, o))
             inside = (w > 0) & (r < rs) & (along > r * norm * (1.0 / jnp.sqrt(2.0)))
-            return keep & ~jnp.any(inside, axis=1)
+            return keep & ~ops.to_slots(jnp.any(inside, axis=1), ctx.pairs.n, False)
 
         return jax.lax.cond(jax.lax.stop_gradient(ctx.prm.surface_scan) > 0, scan,
                             lambda k: k, keep)

@@ -60,17 +60,21 @@ def sensor_weights(z_nodes, z_center: float, size: float, samples: int = 33):
 
 def fluid_neighbour_count(state: ParticleState, cfg: StaticConfig,
                           rows: jax.Array | None = None) -> jax.Array:
-    """(N,) int32 number of fluid neighbours within the PND radius (from the current table), or
-    (R,) for the particles ``rows`` (R,) int only: one test for both, so the probes' candidate
-    search and their full count agree at the radius to the last bit."""
+    """(N,) int32 number of fluid neighbours within the PND radius (from the current table; 0 in
+    the slots without a table row), or (M,) for the particles ``rows`` (M,) int only (slots
+    with a row): one test for both, so the probes' candidate search and their full count agree
+    at the radius to the last bit."""
     fluid = state.active & (state.kind == Kind.FLUID)
     x = jax.lax.stop_gradient(state.position)  # a count: no gradient
-    idx, xi, active = state.nbr.idx, x, state.active  # (N, K) table, padding N
+    idx = state.nbr.idx  # (R, K) table, padding N
+    m = idx.shape[0]
+    xi, active = x[:m], state.active[:m]
     if rows is not None:
-        idx, xi, active = idx[rows], x[rows], active[rows]
+        idx, xi, active = idx[rows], x[rows], state.active[rows]
     r2 = sum((ops.gather(x[:, c], idx, masked=True) - xi[:, c:c + 1]) ** 2 for c in range(x.shape[1]))
     near = ops.gather(fluid, idx, False) & (r2 < (cfg.re_pnd * cfg.l0) ** 2)  # padding: False
-    return jnp.sum(near & active[:, None], axis=1, dtype=jnp.int32)
+    count = jnp.sum(near & active[:, None], axis=1, dtype=jnp.int32)
+    return count if rows is not None else ops.to_slots(count, x.shape[0])
 
 
 #: candidates :func:`_max_over_connected_fluid` tries, highest first, before it counts them all

@@ -77,7 +77,8 @@ def collide(pairs: ops.Pairs, velocity, position, fluid, is_fluid_j, r_c, restit
     close = pairs.valid & (pairs.r < r_c)
     # q = (u_i - u_j) . r_ij = v_n r, and the impulse share * v_n along e = r_ij / r is
     # (share q / r^2) r_ij: one division per pair instead of one per component (~1 ms at dx 0.01)
-    q = sum((velocity[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx, masked=True)) * d  # d = 0 in padding
+    u_i = ops.row_part(velocity, pairs.rows)
+    q = sum((u_i[:, c:c + 1] - ops.gather(velocity[:, c], pairs.idx, masked=True)) * d  # d = 0 in padding
             for c, d in enumerate(pairs.rc))
     share = jnp.where(is_fluid_j, 0.5, 1.0) * (1.0 + restitution)  # reduced mass / m_i
     coef = jnp.where(close & (q > 0), share * q / (pairs.r * pairs.r), 0.0)
@@ -111,7 +112,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         with jax.named_scope("structure_wet"):
             w_f = ops.weight(pairs, cfg.re_lap * cfg.l0, fluid)
             structure = (state.active & (state.kind == Kind.STRUCTURE)
-                         & (ops.neighbour_count(w_f) > 0))
+                         & (ops.neighbour_count(w_f, n) > 0))
             member = member | structure
 
     moving, u_wall_new = None, None
@@ -175,7 +176,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
     with jax.named_scope("number_density"):
         # pairs.valid already holds "j active"; the member masks come from the stored kinds
         w_pnd = ops.weight(near, cfg.re_pnd * cfg.l0)
-        n_star = ops.number_density(w_pnd)
+        n_star = ops.number_density(w_pnd, n)
         member_near = member_j(near_nbr, near)  # on the near table, like every ctx field
         w_grad = ops.weight(near, cfg.re_grad * cfg.l0, member_near)
         w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member_j(nbr, pairs))
@@ -191,6 +192,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
 
     with jax.named_scope("solve"):
         a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
+        # the system's rows are the table's (R of the N slots: the dummies without a row are
+        # never unknowns), and so are the CG vectors
+        rows = cfg.rows
         system = ppe.assemble_system(pairs.idx, w_lap, inner, member, model.source(ctx), rho,
                                      prm.alpha, dt, a_lap, model.diag_scale(ctx))
         if cfg.ppe_pack:
@@ -199,14 +203,15 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         precond, coarse = None, state.coarse
         if cfg.preconditioner in ("two_level", "additive"):
             frozen = jax.lax.stop_gradient(system)
-            xs = jax.lax.stop_gradient(x_star)
+            xs = jax.lax.stop_gradient(x_star[:rows])
             if coarse is None:  # a state made without a kept level: a fresh one every step
-                blank = ppe.stale_coarse_level(state.capacity, cfg.coarse_capacity, x.dtype)
+                blank = ppe.stale_coarse_level(rows, cfg.coarse_capacity, x.dtype)
                 level, agg = ppe.refresh(blank, frozen, xs, cfg)
-            elif coarse.inverse.shape[0] != cfg.coarse_capacity:
+            elif coarse.inverse.shape[0] != cfg.coarse_capacity or coarse.agg.shape[0] != rows:
                 raise ConfigError(
-                    f"the state's coarse level has {coarse.inverse.shape[0]} unknowns but "
-                    f"cfg.coarse_capacity is {cfg.coarse_capacity}: build the state with this "
+                    f"the state's coarse level has {coarse.inverse.shape[0]} unknowns over "
+                    f"{coarse.agg.shape[0]} rows but cfg.coarse_capacity is "
+                    f"{cfg.coarse_capacity} over cfg.rows = {rows}: build the state with this "
                     "configuration (jaxmps.make_case), or pass state.replace(coarse=None)")
             else:
                 level, agg = ppe.refresh(coarse, frozen, xs, cfg,
@@ -214,7 +219,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                 coarse = level
             precond = ppe.two_level(frozen, agg, level.inverse,
                                     additive=cfg.preconditioner == "additive")
-        p, iters, res = ppe.solve(system, state.pressure, cfg.cg_tol, cfg.cg_maxiter, precond)
+        p, iters, res = ppe.solve(system, state.pressure[:rows], cfg.cg_tol, cfg.cg_maxiter,
+                                  precond)
+        p = ops.to_slots(p, n)
         not_conv = ((res > cfg.cg_tol) & (iters >= cfg.cg_maxiter)) | ~jnp.isfinite(res)
         status = set_status(status, Status.CG_NOT_CONVERGED, not_conv)
         p = jnp.where(inner, p, 0.0)
@@ -245,7 +252,8 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             w_sh = ops.weight(pairs_new, cfg.re_pnd * cfg.l0)
             # neither the free surface nor its neighbours move: a shifted second row would
             # push into the surface row and throw it up
-            near_free = jnp.any((w_sh > 0) & ops.neighbour_mask(free, pairs_new), axis=1)
+            near_free = ops.to_slots(
+                jnp.any((w_sh > 0) & ops.neighbour_mask(free, pairs_new), axis=1), n, False)
             dr, du = shifting.shift(
                 pairs_new, w_sh, u_new, fluid & ~free & ~near_free,
                 member_near, prm.shift, cfg.l0, cfg.n0_pnd,  # same table: the mask of r* holds
@@ -254,7 +262,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
 
     with jax.named_scope("diagnostics"):
         pairs_new = ops.make_pairs(x_new, near_nbr, state.active, near.valid)  # same table
-        pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0))
+        pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0), n)
         speed = jnp.sqrt(jnp.sum(jnp.where(fluid[:, None], u_new, 0.0) ** 2, axis=1))
         courant = jnp.max(speed) * dt / cfg.l0
         status = set_status(status, Status.COURANT, courant > cfg.courant_max)

@@ -116,19 +116,21 @@ class NeighborList:
     """Dense padded neighbour table built from a cell list (see :mod:`jaxmps.neighbors`).
 
     Attributes:
-      idx: (capacity, K) int32. Neighbour indices; padding slots hold ``capacity``. Only active
-        particles are listed, in rows of active particles (the build skips inactive ones and
-        the step drops those it deactivates), so a slot is a real pair iff idx < capacity.
+      idx: (R, K) int32. Neighbour indices; padding slots hold ``capacity``. Row i is slot i's,
+        for the first R = ``StaticConfig.rows`` slots (the trailing dummies have no row but
+        are listed as neighbours). Only active particles are listed, in rows of active
+        particles (the build skips inactive ones and the step drops those it deactivates), so
+        a slot is a real pair iff idx < capacity.
       ref_position: (capacity, 2) m. Positions the table was built at; the table lists every
         pair closer than ``cutoff = r_max + skin`` there, so it stays complete while no particle
         has moved more than ``skin / 2``.
-      count: (capacity,) int32. True neighbour count at build time (may exceed K on overflow).
-      near_count: (capacity,) int32, or None. Pairs closer than ``StaticConfig.near_cutoff`` at
+      count: (R,) int32. True neighbour count at build time (may exceed K on overflow).
+      near_count: (R,) int32, or None. Pairs closer than ``StaticConfig.near_cutoff`` at
         build time: :func:`jaxmps.neighbors.build` stores them first, in columns
         ``[0, near_count)``, so that the first ``StaticConfig.near_width`` columns are a complete
         table for the short-range operators (:func:`jaxmps.neighbors.near_view`). None for a
         table made by hand, which the solver refuses.
-      kind: (capacity, K) int8 :class:`Kind` of each slot's neighbour (-1 in padding), or None
+      kind: (R, K) int8 :class:`Kind` of each slot's neighbour (-1 in padding), or None
         (a table built without kinds: the step then gathers its masks).
     """
 

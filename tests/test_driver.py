@@ -116,4 +116,4 @@ def test_particles_leaving_the_domain_stop_the_run():
         "removed_particles"]
     # the table lists active particles only (the step drops the ones it removes)
     idx, act = np.asarray(run.state.nbr.idx), np.asarray(run.state.active)
-    assert act[idx[idx < len(act)]].all() and np.all(idx[~act] == len(act))
+    assert act[idx[idx < len(act)]].all() and np.all(idx[~act[:len(idx)]] == len(act))

@@ -173,3 +173,49 @@ def test_row_count_and_pack_rows_match_numpy(width):
             row = np.asarray(packed[i])
             np.testing.assert_array_equal(row[:min(len(kept), out_w)], kept[:out_w])
             assert np.all(row[len(kept):] == -1)
+
+
+def test_rows_for_the_leading_slots_only():
+    """With ``table_rows`` = R the table has rows for the first R slots, and every active
+    particle, the trailing ones included, is still listed as a neighbour: the rows are the
+    first R rows of the full table."""
+    x, active = _cloud()
+    cfg = _cfg()
+    full, _ = neighbors.build(x, active, cfg, jnp.int32(0))
+    part, _ = neighbors.build(x, active, cfg.replace(table_rows=450), jnp.int32(0))
+    assert part.idx.shape == (450, cfg.max_neighbors) and part.count.shape == (450,)
+    assert _sets(part, 600) == _sets(full, 600)[:450]
+    assert any(j >= 450 for row in _sets(part, 600) for j in row)  # trailing slots are neighbours
+
+
+def test_case_dummies_have_no_rows_and_step_as_with_rows():
+    """A case stores its fixed dummies last and gives them no table row; the step is the same,
+    to rounding, as with a row for every slot (the dummies' rows held only their own PND)."""
+    import jaxmps
+    from jaxmps import solver
+    from jaxmps.cases import _build_jit, initial_state, table_rows
+    from jaxmps.state import Kind
+    from jaxmps.validation import ConfigError
+
+    case = jaxmps.make_case("dam_break", dx=0.04)
+    cfg, s = case.cfg, case.state
+    kind = np.asarray(s.kind)
+    assert cfg.rows == table_rows(kind) < cfg.capacity
+    assert np.all(kind[cfg.rows:] == Kind.DUMMY) and kind[cfg.rows - 1] != Kind.DUMMY
+    assert s.nbr.idx.shape[0] == cfg.rows and s.coarse.agg.shape == (cfg.rows,)
+    every = cfg.replace(table_rows=None)
+    s_every = s.replace(nbr=_build_jit(s.position, s.active, every, s.kind)[0], coarse=None)
+    out = []
+    for c, st in ((cfg, s.replace(coarse=None)), (every, s_every)):
+        chunk = solver.make_chunk(c, case.model, (), 40)
+        out.append(chunk(st, case.params, 40)[0])
+    a, b = out
+    assert int(a.status) == 0 and int(b.status) == 0 and int(a.step) == 40
+    assert float(jnp.max(jnp.abs(a.position - s.position))) > 0.1 * cfg.l0  # it moved
+    np.testing.assert_allclose(np.asarray(a.position), np.asarray(b.position), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(a.pressure), np.asarray(b.pressure), rtol=1e-7,
+                               atol=1e-6 * float(jnp.max(b.pressure)))
+    # a row count that leaves a wall without its row is refused
+    with pytest.raises(ConfigError, match="table_rows"):
+        initial_state(np.asarray(s.position), kind, cfg.replace(table_rows=cfg.rows - 1),
+                      s.position.dtype)

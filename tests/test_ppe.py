@@ -23,14 +23,18 @@ def system(hydro_case):
     pairs = ops.make_pairs(s.position, s.nbr, s.active)
     w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
     w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0, s.active)
-    n = ops.number_density(w_pnd)
+    n = ops.number_density(w_pnd, s.capacity)
     ctx = StepContext(cfg, prm, s.pnd, s.pnd_prev, pairs, w_pnd, None, w_lap, n, s.velocity, member)
     inner = member & ~case.model.surface(ctx)
     # a source with structure: compress the bottom
     rhs = jnp.where(inner, 1.0 + 0.1 * s.position[:, 1], 0.0)
     a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
-    return ppe.assemble_system(pairs.idx, w_lap, inner, member, rhs, prm.rho, prm.alpha, prm.dt,
-                               a_lap), inner
+    system = ppe.assemble_system(pairs.idx, w_lap, inner, member, rhs, prm.rho, prm.alpha,
+                                 prm.dt, a_lap)
+    # the system lives on the table's rows: the trailing dummies have none and are no unknowns
+    assert system.diag.shape == (cfg.rows,) and cfg.rows < s.capacity
+    assert not np.any(np.asarray(inner)[cfg.rows:])
+    return system, system.inner
 
 
 def test_matrix_free_equals_assembled(system):
@@ -116,7 +120,7 @@ def test_two_level_preconditioner_solves_with_fewer_iterations(system, hydro_cas
     in fewer iterations; aggregates number the occupied cells 0..n-1 with no gaps."""
     sys_, inner = system
     cfg = hydro_case.cfg
-    x = hydro_case.state.position
+    x = hydro_case.state.position[:hydro_case.cfg.rows]  # the system's rows
     cap = 128
     agg, n_occ = ppe.aggregates(x, inner, 4 * cfg.l0, cfg.domain_lo, cfg.coarse_shape, cap)
     agg_in = np.asarray(agg)[np.asarray(inner)]
@@ -148,12 +152,12 @@ def test_a_kept_coarse_level_only_weakens_the_preconditioner(system, hydro_case)
     solves, or sooner when too many unknowns have no aggregate."""
     sys_, inner = system
     cfg = hydro_case.cfg.replace(coarse_refresh=3)
-    x = hydro_case.state.position
+    x = hydro_case.state.position[:hydro_case.cfg.rows]  # the system's rows
     cap = cfg.coarse_capacity
     # "an earlier step": a third of the top inner row was then surface, a few free-surface rows
     # were inner, the particles were 3 mm lower and the matrix 10 % stiffer
     z, dx, ids = np.asarray(x[:, 1]), cfg.l0, np.arange(len(x))
-    ins, fluid = np.asarray(inner), np.asarray(hydro_case.state.kind) == Kind.FLUID
+    ins, fluid = np.asarray(inner), np.asarray(hydro_case.state.kind)[:len(x)] == Kind.FLUID
     top = float(np.max(z[ins & fluid]))
     top_row = ins & fluid & (z > top - 0.5 * dx)
     above = ~ins & fluid & (np.abs(z - top - dx) < 0.5 * dx)

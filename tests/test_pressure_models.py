@@ -24,7 +24,7 @@ def _context(case, jitter=0.0):
     w_pnd = ops.weight(pairs, cfg.re_pnd * cfg.l0, s.active)
     w_grad = ops.weight(pairs, cfg.re_grad * cfg.l0, member)
     w_lap = ops.weight(pairs, cfg.re_lap * cfg.l0, member)
-    n_star = ops.number_density(w_pnd)
+    n_star = ops.number_density(w_pnd, s.capacity)
     u = jnp.asarray(np.random.default_rng(1).normal(0, 0.1, x.shape))
     pnd_prev = s.pnd * 0.999
     return StepContext(cfg, prm, s.pnd, pnd_prev, pairs, w_pnd, w_grad, w_lap, n_star, u, member)
@@ -73,7 +73,7 @@ def test_ip2_diagonal_scaling_on_assembled_matrix(hydro_case):
             prm.dt, a_lap)
     a1 = ppe.dense_matrix(ppe.assemble_system(*args, diag_scale=1.0))
     ac = ppe.dense_matrix(ppe.assemble_system(*args, diag_scale=1.001))
-    inn = np.asarray(inner)
+    inn = np.asarray(inner)[:cfg.rows]  # the system's rows (the trailing dummies have none)
     np.testing.assert_allclose(np.diag(ac)[inn], 1.001 * np.diag(a1)[inn], rtol=1e-14)
     np.testing.assert_array_equal(np.diag(ac)[~inn], 1.0)  # Dirichlet rows untouched
     off = ~np.eye(len(inn), dtype=bool)

@@ -58,7 +58,7 @@ def test_shifting_evens_out_a_jittered_lattice(hydro_case):
         pairs, w, _, mj = _geometry(hydro_case, x)
         dr, _ = shifting.shift(pairs, w, s.velocity, movable, mj, 0.05, cfg.l0, cfg.n0_pnd,
                                cfg.n0_grad, cfg.re_grad)
-        return x + dr, ops.number_density(w), jnp.max(jnp.linalg.norm(dr, axis=1))
+        return x + dr, ops.number_density(w, s.capacity), jnp.max(jnp.linalg.norm(dr, axis=1))
 
     x, n_first, step_max = once(x0)
     biggest = float(step_max)

@@ -77,6 +77,22 @@ def test_resume_of_a_file_without_near_counts(killed_run, uninterrupted, tmp_pat
                                np.asarray(uninterrupted.state.position), rtol=0, atol=1e-6)
 
 
+def test_resume_refuses_a_file_of_another_slot_order(killed_run, tmp_path):
+    """A run file whose slots hold other kinds than the case builds now (an older jaxmps kept
+    dummies among the walls) is refused with the cause, not resumed with mixed-up particles."""
+    old = str(tmp_path / "order.h5")
+    with h5py.File(killed_run, "r", libver="latest", swmr=True) as src, \
+            h5py.File(old, "w", libver="latest") as dst:
+        for key in src:
+            src.copy(key, dst)
+        dst.attrs.update(src.attrs)
+        for slot in ("slot0", "slot1"):
+            kind = dst[f"checkpoint/{slot}/kind"]
+            kind[...] = np.roll(kind[...], 1)
+    with pytest.raises(jaxmps.io.RunFileError, match="slot order"):
+        jaxmps.driver.resume(old)
+
+
 def test_resume_equals_uninterrupted_run(killed_run, uninterrupted, capsys):
     step = _checkpoint_step(killed_run)
     assert 100 <= step < 1000  # killed mid-run

@@ -84,10 +84,11 @@ def assemble_system(idx, w_lap, inner, member, rhs, rho, alpha, dt, a_lap,
       diag_scale: multiplier of sum_j c_ij on the diagonal (IP2's c).
     """
     m = idx.shape[0]
-    c = (a_lap / rho) * w_lap * gather(member, idx, False)
+    # clamped gathers (no bounds test per entry): w_lap, and so c, is 0 in the padding slots
+    c = (a_lap / rho) * w_lap * gather(member, idx, masked=True)
     inner_i = inner[:m]
     diag = jnp.where(inner_i, diag_scale * jnp.sum(c, axis=1) + alpha / dt**2, 1.0)
-    offdiag = jnp.where(inner_i[:, None] & gather(inner, idx, False), c, 0.0)
+    offdiag = jnp.where(inner_i[:, None] & gather(inner, idx, masked=True), c, 0.0)
     return PPESystem(idx=idx, offdiag=offdiag, diag=diag, inner=inner_i,
                      rhs=jnp.where(inner_i, rhs[:m], 0.0))
 

@@ -528,7 +528,7 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     pnd = _pnd_jit(x, nbr, active, cfg)
     zero = jnp.zeros((), dtype)
     coarse = (None if cfg.preconditioner == "jacobi"
-              else ppe.stale_coarse_level(cfg.rows, cfg.coarse_capacity, dtype))
+              else ppe.stale_coarse_level(cfg.rows, cfg.coarse_capacity))
     return cfg, ParticleState(
         position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
         pnd=pnd, pnd_prev=pnd, surface=jnp.full(n, Surface.INNER, jnp.int8),

@@ -302,8 +302,7 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
                                              state.kind)[0])
     if state.coarse is not None and state.coarse.agg.shape[0] != cfg.rows:
         from .ppe import stale_coarse_level  # a level over other rows: the next step builds one
-        state = state.replace(coarse=stale_coarse_level(cfg.rows, cfg.coarse_capacity,
-                                                        state.position.dtype))
+        state = state.replace(coarse=stale_coarse_level(cfg.rows, cfg.coarse_capacity))
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
     fr = ck["frames"]

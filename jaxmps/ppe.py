@@ -218,7 +218,9 @@ class CoarseLevel:
       agg: (R,) int32 aggregate of each table row when the level was built (:func:`aggregates`;
         ``capacity`` = none).
       inverse: (nc, nc) explicit inverse of the coarse matrix P^T A P then, kg/m (the units of
-        A^-1).
+        A^-1), in float32 (:data:`COARSE_DTYPE`): the preconditioner only steers CG, and the
+        dense product per CG iteration then moves half the bytes (dam break dx 0.01, IP1: 0.958
+        of the step, the same CG iterations).
       age: () int32 pressure solves preconditioned with it so far.
       uncovered: () int32 unknowns without an aggregate when it was built (cells beyond the
         capacity).
@@ -269,11 +271,15 @@ def coarse_inverse(system: PPESystem, agg: jax.Array, capacity: int) -> jax.Arra
     return 0.5 * (inv + inv.T)
 
 
-def stale_coarse_level(n: int, capacity: int, dtype) -> CoarseLevel:
+#: precision of a kept coarse level's inverse (:class:`CoarseLevel`)
+COARSE_DTYPE = jnp.float32
+
+
+def stale_coarse_level(n: int, capacity: int) -> CoarseLevel:
     """A placeholder level for ``n`` table rows (``StaticConfig.rows``): no aggregates, and an age that
     makes the first step build a real one (:func:`refresh`)."""
     return CoarseLevel(agg=jnp.full((n,), capacity, jnp.int32),
-                       inverse=jnp.zeros((capacity, capacity), dtype), age=jnp.int32(2**30),
+                       inverse=jnp.zeros((capacity, capacity), COARSE_DTYPE), age=jnp.int32(2**30),
                        uncovered=jnp.int32(0))
 
 
@@ -296,7 +302,8 @@ def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "St
     def rebuild():
         agg, _ = aggregates(position, system.inner, cfg.coarse_cell * cfg.l0, cfg.domain_lo,
                             cfg.coarse_shape, cap)
-        return CoarseLevel(agg=agg, inverse=coarse_inverse(system, agg, cap), age=jnp.int32(0),
+        inverse = coarse_inverse(system, agg, cap).astype(level.inverse.dtype)  # the level's own
+        return CoarseLevel(agg=agg, inverse=inverse, age=jnp.int32(0),
                            uncovered=jnp.sum(system.inner & (agg >= cap)).astype(jnp.int32))
 
     uncovered = jnp.sum(system.inner & (level.agg >= cap)).astype(jnp.int32)
@@ -322,9 +329,14 @@ def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: floa
         (lambda_max <= 2 for this diagonally dominant A).
     """
     nc = inverse.shape[0]
+    # the dense coarse product in the inverse's precision (float32 in a kept level: half the
+    # bytes per CG iteration); it only steers CG: M stays symmetric positive definite (D^-1
+    # dominates the rounding) and the solve converges to its tolerance in the state's precision
+    inv_lo = inverse
 
     def coarse(r):
-        y = inverse @ jax.ops.segment_sum(r, agg, nc + 1)[:nc]
+        rc = jax.ops.segment_sum(r, agg, nc + 1)[:nc]
+        y = (inv_lo @ rc.astype(inv_lo.dtype)).astype(r.dtype)
         return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
 
     if additive:

@@ -205,7 +205,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
             frozen = jax.lax.stop_gradient(system)
             xs = jax.lax.stop_gradient(x_star[:rows])
             if coarse is None:  # a state made without a kept level: a fresh one every step
-                blank = ppe.stale_coarse_level(rows, cfg.coarse_capacity, x.dtype)
+                blank = ppe.stale_coarse_level(rows, cfg.coarse_capacity)
                 level, agg = ppe.refresh(blank, frozen, xs, cfg)
             elif coarse.inverse.shape[0] != cfg.coarse_capacity or coarse.agg.shape[0] != rows:
                 raise ConfigError(

@@ -165,7 +165,7 @@ def test_a_kept_coarse_level_only_weakens_the_preconditioner(system, hydro_case)
     assert 0 < np.sum(ins & ~then) <= ppe.STALE_FRACTION * np.sum(ins)
     earlier = dataclasses.replace(sys_, inner=jnp.asarray(then), diag=1.1 * sys_.diag,
                                   offdiag=1.1 * sys_.offdiag)
-    blank = ppe.stale_coarse_level(len(x), cap, x.dtype)
+    blank = ppe.stale_coarse_level(len(x), cap)
     assert int(blank.age) >= cfg.coarse_refresh
     old, _ = ppe.refresh(blank, earlier, x - jnp.array([0.0, 0.003]), cfg)
     assert int(old.age) == 1

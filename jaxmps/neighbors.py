@@ -73,9 +73,9 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     if cfg.out_of_domain == "stop":  # else the step turns the particle into a ghost
         status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(active & ~inside))
     cell = jnp.where(active, cxy[:, 0] + nx * cxy[:, 1], n_cells)  # inactive sort last
-    order = jnp.argsort(cell).astype(jnp.int32)
+    order, cell_sorted = sort_by_cell(cell, n_cells)
     # int32 throughout: under x64, int64 temporaries cost extra conversion passes over (N, 3M)
-    start = jnp.searchsorted(cell[order], jnp.arange(n_cells + 1, dtype=jnp.int32),
+    start = jnp.searchsorted(cell_sorted, jnp.arange(n_cells + 1, dtype=jnp.int32),
                              side="left").astype(jnp.int32)
 
     cx, cy = cxy[:m, 0], cxy[:m, 1]
@@ -113,6 +113,26 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
                                                fill_value=-1)
     return NeighborList(idx=idx, ref_position=position, count=count, near_count=near_count,
                         kind=kinds), status
+
+
+def sort_by_cell(cell: jax.Array, n_cells: int) -> tuple[jax.Array, jax.Array]:
+    """(order, cell[order]): the slots sorted by cell id (N,) int32 in [0, n_cells], ties in slot
+    order.
+
+    One sort of the unique keys cell * N + slot instead of ``argsort``'s key-value sort: XLA's
+    CPU sort of a single array is 5-7x faster (4,428 slots: 0.10 against 0.53 ms; 214,428:
+    4.6 against 33.6 ms). The key is int32 while (n_cells + 1) N < 2^31, else int64 (under
+    x64; without it, ``argsort``)."""
+    n = cell.shape[0]
+    if (n_cells + 1) * n < 2**31:
+        kd = jnp.int32
+    elif jax.config.jax_enable_x64:
+        kd = jnp.int64
+    else:
+        order = jnp.argsort(cell).astype(jnp.int32)
+        return order, cell[order]
+    key = jnp.sort(cell.astype(kd) * n + jnp.arange(n, dtype=kd))
+    return (key % n).astype(jnp.int32), (key // n).astype(jnp.int32)
 
 
 def row_count(keep: jax.Array) -> jax.Array:

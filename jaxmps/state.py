@@ -150,7 +150,8 @@ class ParticleState:
       position: (capacity, 2) m.
       velocity: (capacity, 2) m/s.
       pressure: (capacity,) Pa, the last solved pressure (also the CG warm start).
-      pnd: (capacity,) PND n^k at the current positions (dimensionless).
+      pnd: (capacity,) PND n^k at the current positions (dimensionless); 0 in the trailing
+        dummy slots, which have no table row (``StaticConfig.table_rows``).
       pnd_prev: (capacity,) PND n^{k-1} of the previous step (IP1 needs the history).
       surface: (capacity,) int8, :class:`Surface` flag of the last pressure solve.
       kind: (capacity,) int8, :class:`Kind`.

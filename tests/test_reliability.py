@@ -58,17 +58,26 @@ def uninterrupted():
     return jaxmps.simulate(jaxmps.make_case("dam_break", dx=0.04), t_end=1.0, every=10)
 
 
-def test_resume_of_a_file_without_near_counts(killed_run, uninterrupted, tmp_path):
-    """A run file from before the near-first table (no nbr.near_count) resumes: the table is
-    rebuilt where it was built, the same pairs in near-first order."""
-    old = str(tmp_path / "old.h5")
-    with h5py.File(killed_run, "r", libver="latest", swmr=True) as src, \
-            h5py.File(old, "w", libver="latest") as dst:
+def _edited_copy(path: str, copy: str, edit) -> str:
+    """``copy`` of the run file ``path`` with ``edit(group)`` applied to both checkpoint slots
+    (the shape of a file that an older jaxmps wrote)."""
+    with h5py.File(path, "r", libver="latest", swmr=True) as src, \
+            h5py.File(copy, "w", libver="latest") as dst:
         for key in src:
             src.copy(key, dst)
         dst.attrs.update(src.attrs)
         for slot in ("slot0", "slot1"):
-            del dst[f"checkpoint/{slot}/nbr.near_count"]
+            edit(dst[f"checkpoint/{slot}"])
+    return copy
+
+
+def test_resume_of_a_file_without_near_counts(killed_run, uninterrupted, tmp_path):
+    """A run file from before the near-first table (no nbr.near_count) resumes: the table is
+    rebuilt where it was built, the same pairs in near-first order."""
+    def drop(checkpoint):
+        del checkpoint["nbr.near_count"]
+
+    old = _edited_copy(killed_run, str(tmp_path / "old.h5"), drop)
     jaxmps.driver.resume(old)
     run = jaxmps.io.load(old)
     assert run.summary["complete"] is True and run.summary["steps"] == 1000
@@ -80,15 +89,10 @@ def test_resume_of_a_file_without_near_counts(killed_run, uninterrupted, tmp_pat
 def test_resume_refuses_a_file_of_another_slot_order(killed_run, tmp_path):
     """A run file whose slots hold other kinds than the case builds now (an older jaxmps kept
     dummies among the walls) is refused with the cause, not resumed with mixed-up particles."""
-    old = str(tmp_path / "order.h5")
-    with h5py.File(killed_run, "r", libver="latest", swmr=True) as src, \
-            h5py.File(old, "w", libver="latest") as dst:
-        for key in src:
-            src.copy(key, dst)
-        dst.attrs.update(src.attrs)
-        for slot in ("slot0", "slot1"):
-            kind = dst[f"checkpoint/{slot}/kind"]
-            kind[...] = np.roll(kind[...], 1)
+    def reorder(checkpoint):
+        checkpoint["kind"][...] = np.roll(checkpoint["kind"][...], 1)
+
+    old = _edited_copy(killed_run, str(tmp_path / "order.h5"), reorder)
     with pytest.raises(jaxmps.io.RunFileError, match="slot order"):
         jaxmps.driver.resume(old)
 

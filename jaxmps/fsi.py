@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from . import boundaries
-from .cases import CaseSpec, Geometry, _layers
+from .cases import CaseSpec, Geometry, _layers, table_rows
 from .elastic import COUPLINGS, RE_SOLID, rectangle
 from .flume import KEYS as FLUME_KEYS, _stroke, build_solitary_wave, default_stroke
 from .params import PARAM_SPECS
@@ -309,7 +309,7 @@ def build_reef_fsi(s) -> Geometry:
     geo = build_solitary_wave(s, exclude=exclude)
     # the structure's slots go before the flume's trailing dummies, which then stay last (no
     # neighbour-table row); every slot the flume's probes name lies before them
-    start = len(geo.kind) - int(np.argmax(geo.kind[::-1] != Kind.DUMMY))
+    start = table_rows(geo.kind) or len(geo.kind)
     solid, info = _structure(s, l0, face, base, T, Hs, layers * l0 - 0.5 * l0,
                              "bottom", s["solid_dx"], start, s["coupling"],
                              image_x=(col0 + np.arange(n_cols)) * l0)

@@ -76,12 +76,12 @@ def assemble_system(idx, w_lap, inner, member, rhs, rho, alpha, dt, a_lap,
       inner: (N,) bool, slots that are unknowns (none from R on).
       member: (N,) bool, particles that are part of the system (fluid and wall, not ignored).
       rhs: (N,) source b_i, 1/s^2 (used on inner rows only).
-
-    Returns:
-      the system on the R rows (:class:`PPESystem`).
       rho: density, kg/m^3; alpha: compressibility, 1/Pa; dt: time step, s.
       a_lap: 2d / (lambda n0_lap), 1/m^2.
       diag_scale: multiplier of sum_j c_ij on the diagonal (IP2's c).
+
+    Returns:
+      the system on the R rows (:class:`PPESystem`).
     """
     m = idx.shape[0]
     # clamped gathers (no bounds test per entry): w_lap, and so c, is 0 in the padding slots
@@ -329,14 +329,13 @@ def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: floa
         (lambda_max <= 2 for this diagonally dominant A).
     """
     nc = inverse.shape[0]
-    # the dense coarse product in the inverse's precision (float32 in a kept level: half the
-    # bytes per CG iteration); it only steers CG: M stays symmetric positive definite (D^-1
-    # dominates the rounding) and the solve converges to its tolerance in the state's precision
-    inv_lo = inverse
 
     def coarse(r):
         rc = jax.ops.segment_sum(r, agg, nc + 1)[:nc]
-        y = (inv_lo @ rc.astype(inv_lo.dtype)).astype(r.dtype)
+        # the dense product in the inverse's precision (float32 in a kept level: half the bytes
+        # per CG iteration); it only steers CG: M stays symmetric positive definite (D^-1
+        # dominates the rounding) and the solve converges to its tolerance in r's precision
+        y = (inverse @ rc.astype(inverse.dtype)).astype(r.dtype)
         return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
 
     if additive:

@@ -194,7 +194,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         a_lap = 2 * cfg.dim / (cfg.lam * cfg.n0_lap)
         # the system's rows are the table's (R of the N slots: the dummies without a row are
         # never unknowns), and so are the CG vectors
-        rows = cfg.rows
+        rows = pairs.rows
         system = ppe.assemble_system(pairs.idx, w_lap, inner, member, model.source(ctx), rho,
                                      prm.alpha, dt, a_lap, model.diag_scale(ctx))
         if cfg.ppe_pack:
@@ -211,7 +211,7 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                 raise ConfigError(
                     f"the state's coarse level has {coarse.inverse.shape[0]} unknowns over "
                     f"{coarse.agg.shape[0]} rows but cfg.coarse_capacity is "
-                    f"{cfg.coarse_capacity} over cfg.rows = {rows}: build the state with this "
+                    f"{cfg.coarse_capacity} over the table's {rows} rows: build the state with this "
                     "configuration (jaxmps.make_case), or pass state.replace(coarse=None)")
             else:
                 level, agg = ppe.refresh(coarse, frozen, xs, cfg,

@@ -27,7 +27,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
-from jaxmps import solver  # noqa: E402
+from jaxmps import ppe, solver  # noqa: E402
 
 from _util import alternate, commit, run_to, write_json  # noqa: E402
 
@@ -50,20 +50,27 @@ def main(argv=None) -> int:
     state = run_to(solver.make_chunk(base.cfg, base.model, (), 50), base.state, base.params,
                    args.t0, 50)
 
-    scans, rows = {}, []
+    scans, states, rows = {}, {}, []
     for v in args.variants:
         keys = dict(item.split("=", 1) for item in v.split(",")) if v != "-" else {}
         case = jaxmps.make_case(args.case, dx=args.dx, model=args.model, **keys)
         if case.state.position.shape != state.position.shape:
             raise SystemExit(f"variant {v!r} changes the particle layout: not comparable on one state")
+        vstate = state
+        if state.coarse is not None and (case.state.coarse is None
+                                         or not ppe.same_layout(state.coarse, case.state.coarse)):
+            # another coarse layout (aggregates, grids): the variant's placeholder, built at the
+            # first step of every timed scan
+            vstate = state.replace(coarse=case.state.coarse)
+        states[v] = vstate
         scans[v] = jax.jit(lambda s, p, cfg=case.cfg, model=case.model:
                            solver.scan_steps(s, p, cfg, model, (), args.length))
         t = time.perf_counter()
-        out = jax.block_until_ready(scans[v](state, case.params))
+        out = jax.block_until_ready(scans[v](vstate, case.params))
         rows.append({"variant": v, "compile_s": time.perf_counter() - t, "params": case.params,
                      "cg_iterations": float(np.mean(np.asarray(out[1]["cg_iterations"]))),
                      "status": int(out[0].status)})
-    ms, _, _ = alternate({i: (lambda v=r["variant"], p=r["params"]: scans[v](state, p))
+    ms, _, _ = alternate({i: (lambda v=r["variant"], p=r["params"]: scans[v](states[v], p))
                           for i, r in enumerate(rows)}, args.reps, args.length)
     for i, r in enumerate(rows):
         r["ms"] = ms[i]

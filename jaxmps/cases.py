@@ -89,6 +89,7 @@ SOLVER_KEYS: dict[str, Key] = {
                                       "two-level, jacobi = diagonal only"),
     "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns, up to 1,280 above ~92,000 particles)"),
     "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.1x those of the initial layout)"),
+    "coarse_solve": Key("auto", type="str", choices=("auto", "dense", "multigrid"), description="solve of the preconditioner's coarse problem: dense = an explicit inverse of the aggregates' matrix, multigrid = 4 l0 aggregates and a V-cycle over 2 x 2 aggregated grids down to <= 512 cells, auto = multigrid where 4 l0 aggregates would exceed 512 unknowns (about 10,000 particles)"),
     "coarse_refresh": Key(0, type="int", lo=0, hi=1000, description="pressure solves between rebuilds of the preconditioner's coarse level (0 = auto: 2 aggregate sides in l0, at least 8; 1 = every step; a kept level only weakens the preconditioner, the solve keeps its tolerance)"),
     "ppe_pack": Key(None, type="bool", description="pack the PPE into its Laplacian pairs once per step (default: above 10,000 particles, where the CG's many matvecs repay the packing)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
@@ -425,13 +426,20 @@ def _coarse_capacity(geo: "Geometry", cell: float) -> int:
     return int(16 * math.ceil(1.1 * n_occ / 16))
 
 
+#: most cells of a multigrid coarse solve's coarsest grid, which is inverted densely
+COARSEST_CELLS = 512
+
+
 def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
-    """Aggregate size (l0), coarse capacity and refresh interval of the two-level
+    """Aggregate size (l0), coarse capacity, coarser grids and refresh interval of the two-level
     preconditioners.
 
-    Auto size: 4 l0 (performance.md: 17-18 iterations whatever dx), grown by 1.25x until the
-    coarse problem holds at most :func:`coarse_unknowns_max` unknowns: its explicit inverse costs
-    ~n^3 flops at every refresh and ~n^2 per CG iteration. Auto refresh: every 2 aggregate
+    Auto size: 4 l0 (performance.md: 17-18 iterations whatever dx). Where that coarse problem
+    exceeds :data:`COARSEST_CELLS` unknowns it is solved by multigrid (``coarse_solve="auto"``):
+    grids of 8, 16, ... l0 cells, sized from the layout like the first, down to one of at most
+    :data:`COARSEST_CELLS`. With ``coarse_solve="dense"`` the aggregates grow instead, by 1.25x
+    until the problem holds at most :func:`coarse_unknowns_max` unknowns: its explicit inverse
+    costs ~n^3 flops at every refresh and ~n^2 per CG iteration. Auto refresh: every 2 aggregate
     sides in l0 (8 steps at 4 l0): a particle moves ~0.1-0.2 l0 a step, so a level is rebuilt
     after its particles moved a fraction of an aggregate."""
     if 0.0 < s["coarse_cell"] < 1.0:
@@ -441,13 +449,30 @@ def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
                           f"(auto, 4 l0 or more) or a size >= 1 l0")
     cell = s["coarse_cell"] or 4.0
     cap = s["coarse_capacity"] or _coarse_capacity(geo, l0 * cell)
-    if not s["coarse_cell"] and not s["coarse_capacity"]:  # both auto
+    solve = s["coarse_solve"]
+    if solve == "auto":
+        # explicit capacities, and cells too narrow for a 3 x 3 pattern, stay dense
+        solve = ("multigrid" if cap > COARSEST_CELLS and not s["coarse_capacity"]
+                 and cell >= s["re_lap"] else "dense")
+    levels = []
+    if solve == "multigrid":
+        if cell < s["re_lap"]:
+            # narrower cells couple to cells two away: P^T A P is then no 3 x 3 pattern
+            raise ConfigError(f"coarse_solve='multigrid' needs coarse_cell >= re_lap "
+                              f"({cell:g} < {s['re_lap']:g} l0); use coarse_cell=0 (auto, 4 l0)")
+        size, last = cell, cap
+        while (last > COARSEST_CELLS or not levels) and len(levels) < 16:  # at least 2 grids
+            size *= 2
+            last = min(last, _coarse_capacity(geo, l0 * size))
+            levels.append(last)
+    elif not s["coarse_cell"] and not s["coarse_capacity"]:  # both auto
         limit = coarse_unknowns_max(len(geo.position))
         while cap > limit:
             cell *= 1.25
             cap = _coarse_capacity(geo, l0 * cell)
     refresh = s["coarse_refresh"] or max(8, int(round(2 * cell)))
-    return {"coarse_cell": cell, "coarse_capacity": cap, "coarse_refresh": refresh}
+    return {"coarse_cell": cell, "coarse_capacity": cap, "coarse_levels": tuple(levels),
+            "coarse_refresh": refresh}
 
 
 def coarse_unknowns_max(n: int) -> int:
@@ -528,7 +553,7 @@ def initial_state(position: np.ndarray, kind: np.ndarray, cfg: StaticConfig,
     pnd = _pnd_jit(x, nbr, active, cfg)
     zero = jnp.zeros((), dtype)
     coarse = (None if cfg.preconditioner == "jacobi"
-              else ppe.stale_coarse_level(cfg.rows, cfg.coarse_capacity))
+              else ppe.stale_coarse_level(cfg.rows, cfg.coarse_capacity, cfg.coarse_levels))
     return cfg, ParticleState(
         position=x, velocity=jnp.zeros((n, 2), dtype), pressure=jnp.zeros(n, dtype),
         pnd=pnd, pnd_prev=pnd, surface=jnp.full(n, Surface.INNER, jnp.int8),

@@ -77,6 +77,10 @@ class StaticConfig:
         matrix is dense: inverting it costs ~capacity^3 flops at each refresh).
       coarse_refresh: pressure solves between rebuilds of the coarse level
         (:func:`jaxmps.ppe.refresh`); 1 rebuilds it at every step.
+      coarse_levels: capacities of the coarser grids of a multilevel coarse solve, each
+        aggregating 2 x 2 cells of the one before (:func:`jaxmps.ppe.grid_hierarchy`); empty:
+        the level of ``coarse_cell`` / ``coarse_capacity`` is solved exactly (dense). Needs
+        ``coarse_cell >= re_lap``.
       motions: prescribed wall motions (:class:`jaxmps.wavemaker.Motion` strategies, e.g. a
         piston paddle); empty for fixed walls, which leaves the step exactly as before.
       solid: the elastic body (:class:`jaxmps.elastic.SolidModel`: slots, sub-steps, plane,
@@ -112,6 +116,7 @@ class StaticConfig:
     coarse_cell: float = 4.0
     coarse_capacity: int = 256
     coarse_refresh: int = 8
+    coarse_levels: tuple[int, ...] = ()
     dim: int = 2
     motions: tuple = ()
     solid: Any = None
@@ -167,6 +172,11 @@ class StaticConfig:
             max(1, int(math.floor((hi - lo) / self.cutoff)))
             for lo, hi in zip(self.domain_lo, self.domain_hi)
         )
+
+    @property
+    def coarse_capacities(self) -> tuple[int, ...]:
+        """Compact cells of every coarse level, finest first (the last is solved densely)."""
+        return (self.coarse_capacity,) + tuple(self.coarse_levels)
 
     @property
     def coarse_shape(self) -> tuple[int, int]:

@@ -300,9 +300,13 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
         from .cases import _build_jit
         state = state.replace(nbr=_build_jit(state.nbr.ref_position, state.active, cfg,
                                              state.kind)[0])
-    if state.coarse is not None and state.coarse.agg.shape[0] != cfg.rows:
-        from .ppe import stale_coarse_level  # a level over other rows: the next step builds one
-        state = state.replace(coarse=stale_coarse_level(cfg.rows, cfg.coarse_capacity))
+    if state.coarse is not None:
+        from .ppe import same_layout, stale_coarse_level
+        blank = stale_coarse_level(cfg.rows, cfg.coarse_capacity, cfg.coarse_levels)
+        if not same_layout(state.coarse, blank):
+            # a level over other rows, or a multigrid one (its grids are not stored): the next
+            # step builds one
+            state = state.replace(coarse=blank)
     tmp = path + ".resume.tmp"
     writer = _writer(tmp, case, params, info["n_steps"], info["every"], info["checkpoint_every"])
     fr = ck["frames"]

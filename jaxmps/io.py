@@ -76,7 +76,9 @@ def state_arrays(state) -> dict[str, np.ndarray]:
             continue
         if dc.is_dataclass(v):
             for g in dc.fields(v):
-                if getattr(v, g.name) is not None:
+                # nested pytrees (a multigrid coarse level's grids) are not stored: they are
+                # rebuilt from the state on resume
+                if getattr(v, g.name) is not None and not isinstance(getattr(v, g.name), tuple):
                     out[f"{f.name}.{g.name}"] = np.asarray(getattr(v, g.name))
         else:
             out[f.name] = np.asarray(v)

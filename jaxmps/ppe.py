@@ -11,9 +11,10 @@ rows are identity rows with b = 0. ``diag_scale`` is IP2's quasi-compressibility
 With c_ij = c_ji the matrix is symmetric; it is positive definite when every connected cluster of
 inner particles touches a Dirichlet row or alpha > 0.
 
-The solve is preconditioned conjugate gradients (Jacobi, or a two-level aggregation
-preconditioner) in a ``lax.while_loop`` that reports its iteration count and final relative
-residual (``jax.scipy.sparse.linalg.cg`` reports neither). It is
+The solve is preconditioned conjugate gradients (Jacobi, or Jacobi plus a coarse correction on
+aggregates whose coarse problem is solved densely, :func:`two_level`, or by a multigrid cycle over
+aggregated grids, :func:`multilevel`) in a ``lax.while_loop`` that reports its iteration count and
+final relative residual (``jax.scipy.sparse.linalg.cg`` reports neither). It is
 wrapped in ``lax.custom_linear_solve`` so that gradients go through the adjoint linear solve
 (implicit differentiation) rather than through the CG iterations.
 """
@@ -224,6 +225,8 @@ class CoarseLevel:
       age: () int32 pressure solves preconditioned with it so far.
       uncovered: () int32 unknowns without an aggregate when it was built (cells beyond the
         capacity).
+      levels: the multilevel solve's :class:`GridLevel` per grid but the coarsest, whose
+        matrix ``inverse`` then inverts (empty: ``inverse`` inverts the aggregates' matrix).
 
     A particle keeps its aggregate while the level is kept, and rows that are not unknowns now
     drop out (they are identity rows), so P stays the prolongation the coarse matrix was built
@@ -241,6 +244,7 @@ class CoarseLevel:
     inverse: jax.Array
     age: jax.Array
     uncovered: jax.Array
+    levels: tuple = ()
 
 
 #: a kept coarse level is rebuilt early when the unknowns outside its aggregates grew by more than
@@ -275,12 +279,24 @@ def coarse_inverse(system: PPESystem, agg: jax.Array, capacity: int) -> jax.Arra
 COARSE_DTYPE = jnp.float32
 
 
-def stale_coarse_level(n: int, capacity: int) -> CoarseLevel:
+def stale_coarse_level(n: int, capacity: int, levels: tuple[int, ...] = ()) -> CoarseLevel:
     """A placeholder level for ``n`` table rows (``StaticConfig.rows``): no aggregates, and an age that
-    makes the first step build a real one (:func:`refresh`)."""
+    makes the first step build a real one (:func:`refresh`). ``levels``: the capacities of the
+    coarser grids of a multilevel solve (``StaticConfig.coarse_levels``)."""
+    caps = (capacity,) + tuple(levels)
+    grids = tuple(GridLevel(nbr=jnp.full((c, 9), c, jnp.int32), coef=jnp.zeros((c, 9), COARSE_DTYPE),
+                            parent=jnp.full((c,), c2, jnp.int32))
+                  for c, c2 in zip(caps[:-1], caps[1:]))
     return CoarseLevel(agg=jnp.full((n,), capacity, jnp.int32),
-                       inverse=jnp.zeros((capacity, capacity), COARSE_DTYPE), age=jnp.int32(2**30),
-                       uncovered=jnp.int32(0))
+                       inverse=jnp.zeros((caps[-1], caps[-1]), COARSE_DTYPE), age=jnp.int32(2**30),
+                       uncovered=jnp.int32(0), levels=grids)
+
+
+def same_layout(a: CoarseLevel, b: CoarseLevel) -> bool:
+    """Whether two levels have the same structure and shapes (one can stand in for the other in
+    a compiled step)."""
+    shapes = lambda lv: jax.tree.map(jnp.shape, lv)  # noqa: E731
+    return (jax.tree.structure(a) == jax.tree.structure(b)) and shapes(a) == shapes(b)
 
 
 def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "StaticConfig",
@@ -300,9 +316,18 @@ def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "St
     cap = cfg.coarse_capacity
 
     def rebuild():
+        dtype = level.inverse.dtype  # the level's own
+        if cfg.coarse_levels:
+            agg, grids, inverse, uncovered = grid_hierarchy(
+                system, position, cfg.coarse_cell * cfg.l0, cfg.domain_lo, cfg.coarse_shape,
+                cfg.coarse_capacities)
+            grids = tuple(dataclasses.replace(g, coef=g.coef.astype(o.coef.dtype))
+                          for g, o in zip(grids, level.levels))
+            return CoarseLevel(agg=agg, inverse=inverse.astype(dtype), age=jnp.int32(0),
+                               uncovered=uncovered, levels=grids)
         agg, _ = aggregates(position, system.inner, cfg.coarse_cell * cfg.l0, cfg.domain_lo,
                             cfg.coarse_shape, cap)
-        inverse = coarse_inverse(system, agg, cap).astype(level.inverse.dtype)  # the level's own
+        inverse = coarse_inverse(system, agg, cap).astype(dtype)
         return CoarseLevel(agg=agg, inverse=inverse, age=jnp.int32(0),
                            uncovered=jnp.sum(system.inner & (agg >= cap)).astype(jnp.int32))
 
@@ -342,6 +367,193 @@ def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: floa
         inv_full = 1.0 / system.diag
         return lambda r: inv_full * r + coarse(r)
 
+    inv_d = omega / system.diag
+
+    def apply(r):
+        z = inv_d * r
+        z = z + coarse(r - system.matvec(z))
+        return z + inv_d * (r - system.matvec(z))
+
+    return apply
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GridLevel:
+    """One level of the multilevel preconditioner's coarse hierarchy: the occupied cells of a
+    square grid, numbered compactly up to a capacity C, each coupled to the 3 x 3 cells around it.
+
+    Attributes:
+      nbr: (C, 9) compact index of the cell at offset (a - 1, b - 1) in column 3a + b (C = none:
+        off the grid, empty, or beyond the capacity).
+      coef: (C, 9) the Galerkin matrix P^T A P in that pattern, m/kg (the diagonal in column 4;
+        empty slots are zero rows).
+      parent: (C,) the cell of the next, twice coarser grid that holds this one (its capacity =
+        none).
+    """
+
+    nbr: jax.Array
+    coef: jax.Array
+    parent: jax.Array
+
+    def matvec(self, x: jax.Array) -> jax.Array:
+        """The level's matrix times a (C,) vector."""
+        xp = jnp.concatenate([x, jnp.zeros((1,), x.dtype)])
+        return sum(self.coef[:, k] * xp[self.nbr[:, k]] for k in range(9))
+
+
+def _compact_cells(cell_xy, valid, shape, capacity: int):
+    """Number the occupied cells of a grid compactly (a scan over the grid's occupancy, no sort).
+
+    Args:
+      cell_xy: (M, 2) int32 grid cell of each member, clipped to ``shape``; valid: (M,) bool.
+      shape: (nx, ny) static; capacity: static number of compact cells kept.
+
+    Returns:
+      (index (M,) compact cell of each member (``capacity`` = none), xy (capacity, 2) grid
+      cell of each compact cell, nbr (capacity, 9) compact neighbours as in
+      :attr:`GridLevel.nbr`).
+    """
+    nx, ny = shape
+    big = nx * ny
+    raw = jnp.where(valid, cell_xy[:, 0] * ny + cell_xy[:, 1], big)
+    occupied = jnp.zeros(big + 1, jnp.int32).at[raw].set(1)[:big]
+    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
+    rank = jnp.where((occupied > 0) & (rank < capacity), rank, capacity).astype(jnp.int32)
+    index = jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw]
+    flat = jnp.zeros(capacity + 1, jnp.int32).at[rank].set(jnp.arange(big, dtype=jnp.int32))
+    used = jnp.zeros(capacity + 1, bool).at[rank].set(True)[:capacity]
+    xy = jnp.stack([flat[:capacity] // ny, flat[:capacity] % ny], axis=1)
+    grid = jnp.pad(rank.reshape(nx, ny), 1, constant_values=capacity)
+    nbr = jnp.stack([grid[xy[:, 0] + a, xy[:, 1] + b] for a in range(3) for b in range(3)], axis=1)
+    return index, xy, jnp.where(used[:, None], nbr, capacity).astype(jnp.int32)
+
+
+def _galerkin(row, col, value, xy, capacity: int):
+    """Scatter entries (row, col, value) of a fine matrix into the (capacity, 9) pattern of the
+    coarse cells ``row`` and ``col`` (compact, ``capacity`` = none; xy: their grid cells)."""
+    ok = (row < capacity) & (col < capacity)
+    xyp = jnp.concatenate([xy, jnp.zeros((1, 2), xy.dtype)])
+    d = jnp.clip(xyp[col] - xyp[row], -1, 1)  # neighbours by construction: the clip is a guard
+    slot = 3 * (d[..., 0] + 1) + d[..., 1] + 1
+    out = jnp.zeros(9 * capacity + 1, value.dtype)
+    out = out.at[jnp.where(ok, 9 * row + slot, 9 * capacity)].add(jnp.where(ok, value, 0.0))
+    return out[:9 * capacity].reshape(capacity, 9)
+
+
+def _dense(nbr, coef):
+    """The (C, C) matrix of a compact level; empty slots get a unit diagonal."""
+    c = nbr.shape[0]
+    rows = jnp.broadcast_to(jnp.arange(c)[:, None], nbr.shape)
+    a = jnp.zeros((c, c + 1), coef.dtype).at[rows, nbr].add(coef)[:, :c]
+    return a + jnp.diag(jnp.where(jnp.diagonal(a) <= 0, 1.0, 0.0))
+
+
+def grid_hierarchy(system: PPESystem, position, cell: float, lo, shape, capacities):
+    """The coarse hierarchy of :func:`multilevel` for this system.
+
+    Level 1 aggregates the inner rows by square cells of side ``cell`` (m, at least the
+    Laplacian radius, so that every inner-inner pair lies in one cell or two neighbouring
+    ones and P^T A P is exactly a 3 x 3 pattern); each further level aggregates 2 x 2 cells of
+    the one before (the Galerkin product of a 3 x 3 pattern is again one). The last level is
+    inverted densely.
+
+    Args:
+      position: (R, 2) m, the rows' positions; lo: grid origin (m); shape: level 1's (nx, ny).
+      capacities: static compact cells kept per level, finest first (the last <= a few hundred).
+
+    Returns:
+      (agg (R,) level-1 cell of each row (capacities[0] = none), levels (GridLevel per level but
+      the last), inverse (C_L, C_L) of the last level's matrix, uncovered () inner rows without
+      a cell).
+    """
+    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
+    shape = tuple(int(s) for s in shape)
+    xy_rows = jnp.clip(c, 0, jnp.asarray(shape) - 1)
+    agg, xy, nbr = _compact_cells(xy_rows, system.inner, shape, capacities[0])
+    # level 1: the fine system's entries moved onto cells
+    cj = gather(agg, system.idx, masked=True)  # padding has a zero coefficient
+    ci = jnp.broadcast_to(agg[:, None], cj.shape)
+    coef = _galerkin(ci, jnp.where(system.offdiag != 0, cj, capacities[0]), -system.offdiag, xy,
+                     capacities[0])
+    coef = coef + _galerkin(agg, agg, jnp.where(system.inner, system.diag, 0.0), xy, capacities[0])
+    levels = []
+    for cap in capacities[1:]:
+        shape = tuple(-(-s // 2) for s in shape)
+        used = nbr[:, 4] < capacities[len(levels)]
+        parent, xy2, nbr2 = _compact_cells(xy // 2, used, shape, cap)
+        pp = jnp.concatenate([parent, jnp.full((1,), cap, jnp.int32)])
+        coef2 = _galerkin(jnp.broadcast_to(parent[:, None], nbr.shape), pp[nbr], coef, xy2, cap)
+        levels.append(GridLevel(nbr=nbr, coef=coef, parent=parent))
+        xy, nbr, coef = xy2, nbr2, coef2
+    a = _dense(nbr, coef)
+    inv = jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(a), True), jnp.eye(a.shape[0], dtype=a.dtype))
+    uncovered = jnp.sum(system.inner & (agg >= capacities[0])).astype(jnp.int32)
+    return agg, tuple(levels), 0.5 * (inv + inv.T), uncovered
+
+
+def _restrict(level: GridLevel, r: jax.Array, n_coarse: int) -> jax.Array:
+    return jax.ops.segment_sum(r, level.parent, n_coarse + 1)[:n_coarse]
+
+
+def _prolong(level: GridLevel, e: jax.Array) -> jax.Array:
+    return jnp.concatenate([e, jnp.zeros((1,), e.dtype)])[level.parent]
+
+
+def v_cycle(levels: tuple, inverse: jax.Array, r: jax.Array, omega: float = 2.0 / 3.0,
+            sweeps: int = 1, gamma: int = 1, alpha: float = 1.0) -> jax.Array:
+    """One symmetric multigrid cycle from zero for the matrix of ``levels[0]`` (the coarsest
+    level, after ``levels``, is solved with its explicit ``inverse``): ``sweeps`` damped Jacobi
+    sweeps before and after the coarse correction, which takes ``gamma`` cycles of its own
+    (1: V-cycle, 2: W-cycle) and is scaled by ``alpha``.
+
+    A fixed symmetric linear map of r, and positive definite: each level's cycle B satisfies
+    0 < lambda(B A) <= 1 when omega < 2 / lambda_max(D^-1 A) (lambda_max <= 2 for these
+    diagonally dominant matrices), so the scaled coarse step stays a contraction for
+    alpha < 2. alpha > 1 makes up for the piecewise-constant prolongation, which on its own
+    corrects smooth errors by about half per level."""
+    if not levels:  # in the inverse's precision, as in two_level
+        return (inverse @ r.astype(inverse.dtype)).astype(r.dtype)
+    lv = levels[0]
+    d = lv.coef[:, 4]
+    inv_d = jnp.where(d > 0, omega / jnp.where(d > 0, d, 1.0), 0.0)
+    n_coarse = inverse.shape[0] if len(levels) == 1 else levels[1].coef.shape[0]
+    x = inv_d * r
+    for _ in range(sweeps - 1):
+        x = x + inv_d * (r - lv.matvec(x))
+    res = _restrict(lv, r - lv.matvec(x), n_coarse)
+    sub = levels[1:]
+    e = v_cycle(sub, inverse, res, omega, sweeps, gamma, alpha)
+    for _ in range(gamma - 1 if sub else 0):
+        e = e + v_cycle(sub, inverse, res - sub[0].matvec(e), omega, sweeps, gamma, alpha)
+    x = x + alpha * _prolong(lv, e)
+    for _ in range(sweeps):
+        x = x + inv_d * (r - lv.matvec(x))
+    return x
+
+
+def multilevel(system: PPESystem, agg: jax.Array, levels: tuple, inverse: jax.Array,
+               additive: bool = True, omega: float = 2.0 / 3.0, sweeps: int = 1, gamma: int = 2,
+               alpha: float = 1.5):
+    """:func:`two_level` with the coarse problem on cells of about the Laplacian radius solved
+    approximately by one :func:`v_cycle` instead of exactly: the coarse problem grows with N
+    while its solve costs O(cells), and the CG iterations stay near those of the exact solve.
+
+    Args:
+      agg: (R,) level-1 cell of each row (C_1 = none); levels, inverse: :func:`grid_hierarchy`.
+      additive: M^-1 = D^-1 + P B P^T (no extra matvec); else Jacobi-smoothed multiplicative.
+    """
+    n1 = levels[0].coef.shape[0] if levels else inverse.shape[0]
+    dtype = inverse.dtype
+
+    def coarse(r):
+        rc = jax.ops.segment_sum(r, agg, n1 + 1)[:n1].astype(dtype)
+        y = v_cycle(levels, inverse, rc, omega, sweeps, gamma, alpha).astype(r.dtype)
+        return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
+
+    if additive:
+        inv_full = 1.0 / system.diag
+        return lambda r: inv_full * r + coarse(r)
     inv_d = omega / system.diag
 
     def apply(r):

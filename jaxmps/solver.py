@@ -204,21 +204,25 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
         if cfg.preconditioner in ("two_level", "additive"):
             frozen = jax.lax.stop_gradient(system)
             xs = jax.lax.stop_gradient(x_star[:rows])
+            blank = ppe.stale_coarse_level(rows, cfg.coarse_capacity, cfg.coarse_levels)
             if coarse is None:  # a state made without a kept level: a fresh one every step
-                blank = ppe.stale_coarse_level(rows, cfg.coarse_capacity)
                 level, agg = ppe.refresh(blank, frozen, xs, cfg)
-            elif coarse.inverse.shape[0] != cfg.coarse_capacity or coarse.agg.shape[0] != rows:
+            elif not ppe.same_layout(coarse, blank):
                 raise ConfigError(
                     f"the state's coarse level has {coarse.inverse.shape[0]} unknowns over "
-                    f"{coarse.agg.shape[0]} rows but cfg.coarse_capacity is "
-                    f"{cfg.coarse_capacity} over the table's {rows} rows: build the state with this "
+                    f"{coarse.agg.shape[0]} rows and {len(coarse.levels)} grids, but the "
+                    f"configuration has {cfg.coarse_capacities[-1]} over the table's {rows} rows "
+                    f"and {len(cfg.coarse_levels)} grids: build the state with this "
                     "configuration (jaxmps.make_case), or pass state.replace(coarse=None)")
             else:
                 level, agg = ppe.refresh(coarse, frozen, xs, cfg,
                                          lambda flag: neighbors.batch_any(flag, cfg))
                 coarse = level
-            precond = ppe.two_level(frozen, agg, level.inverse,
-                                    additive=cfg.preconditioner == "additive")
+            additive = cfg.preconditioner == "additive"
+            if level.levels:
+                precond = ppe.multilevel(frozen, agg, level.levels, level.inverse, additive)
+            else:
+                precond = ppe.two_level(frozen, agg, level.inverse, additive=additive)
         p, iters, res = ppe.solve(system, state.pressure[:rows], cfg.cg_tol, cfg.cg_maxiter,
                                   precond)
         p = ops.to_slots(p, n)

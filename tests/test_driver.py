@@ -117,3 +117,37 @@ def test_particles_leaving_the_domain_stop_the_run():
     # the table lists active particles only (the step drops the ones it removes)
     idx, act = np.asarray(run.state.nbr.idx), np.asarray(run.state.active)
     assert act[idx[idx < len(act)]].all() and np.all(idx[~act[:len(idx)]] == len(act))
+
+
+def test_multigrid_coarse_solve_steps_like_the_dense_one_and_resumes(small, tmp_path):
+    """``coarse_solve="multigrid"`` (forced here on a case small enough to invert densely: its
+    4 l0 aggregates and one coarser grid) gives the dense coarse solve's steps to the CG
+    tolerance. Run files do not store its grids; a resume rebuilds them at its first step and
+    continues as the uninterrupted run to the tolerance."""
+    import json
+
+    import h5py
+
+    mg = jaxmps.make_case("dam_break", dx=0.04, coarse_solve="multigrid")
+    caps = mg.cfg.coarse_capacities
+    assert len(caps) == 2 and caps[0] == small.cfg.coarse_capacity > caps[1]
+    full = jaxmps.simulate(mg, t_end=0.1, every=10)
+    dense = jaxmps.simulate(small, t_end=0.1, every=10)
+    assert full.summary["steps"] == dense.summary["steps"] == 100
+    np.testing.assert_allclose(np.asarray(full.state.position), np.asarray(dense.state.position),
+                               rtol=0, atol=1e-7)
+    it_mg = np.mean(full.diagnostics["cg_iterations"][1])
+    it_d = np.mean(dense.diagnostics["cg_iterations"][1])
+    assert it_d <= it_mg <= 1.3 * it_d
+    path = str(tmp_path / "mg.h5")
+    jaxmps.simulate(mg, t_end=0.05, every=10, out=path)
+    with h5py.File(path, "a") as f:  # the same run, asked for twice the steps
+        assert not [k for k in f["checkpoint/slot0"] if k.startswith("coarse.levels")]
+        info = json.loads(f.attrs["resume"])
+        info["n_steps"] = 100
+        f.attrs["resume"] = json.dumps(info)
+    jaxmps.driver.resume(path)
+    run = jaxmps.io.load(path)
+    assert run.summary["steps"] == 100 and run.summary["complete"] is True
+    np.testing.assert_allclose(run.frames["position"][-1], np.asarray(full.state.position),
+                               rtol=0, atol=1e-7)

@@ -211,9 +211,18 @@ def test_coarse_level_is_sized_from_the_layout_and_bounded():
     assert c.cfg.preconditioner == "additive" and c.cfg.coarse_cell == 4.0
     assert 32 <= c.cfg.coarse_capacity <= 512 and c.cfg.coarse_capacity % 16 == 0
     assert c.cfg.coarse_refresh == 8
-    fine = jaxmps.make_case("dam_break", dx=0.005)
+    assert c.cfg.coarse_levels == ()  # small enough to invert densely
+    fine = jaxmps.make_case("dam_break", dx=0.005, coarse_solve="dense")
     assert fine.cfg.coarse_cell > 4.0 and fine.cfg.coarse_capacity <= 512
     assert fine.cfg.coarse_refresh == round(2 * fine.cfg.coarse_cell) > 8
+    # auto: 4 l0 aggregates too many to invert densely are solved by multigrid, down to a grid
+    # of at most 512 cells, each grid smaller than the one before
+    multi = jaxmps.make_case("dam_break", dx=0.005)
+    caps = multi.cfg.coarse_capacities
+    assert multi.cfg.coarse_cell == 4.0 and caps[0] > 512 >= caps[-1] and len(caps) >= 2
+    assert all(a > b for a, b in zip(caps, caps[1:])) and multi.cfg.coarse_refresh == 8
+    with pytest.raises(ConfigError, match="coarse_cell >= re_lap"):
+        jaxmps.make_case("dam_break", dx=0.02, coarse_solve="multigrid", coarse_cell=3.0)
     assert [coarse_unknowns_max(n) for n in (4_428, 92_160, 214_428, 10**7)] == [512, 512, 1191, 1280]
     fixed = jaxmps.make_case("dam_break", dx=0.02, coarse_cell=3.0, coarse_capacity=64,
                              coarse_refresh=3)
@@ -249,3 +258,76 @@ def test_a_coarse_level_that_does_not_fit_the_configuration_is_refused(hydro_cas
     out = jax.eval_shape(lambda s: solver.step(s, case.params, cfg, case.model),
                          case.state.replace(coarse=None))
     assert out.coarse is None and out.pressure.shape == case.state.pressure.shape
+
+
+@pytest.fixture(scope="module")
+def grids(system, hydro_case):
+    """A three-grid hierarchy of the tank's PPE on 3.2 l0 cells (the narrowest a 3 x 3 pattern
+    allows at re_lap = 3.1), with capacities that hold every occupied cell."""
+    sys_, inner = system
+    cfg = hydro_case.cfg
+    x = hydro_case.state.position[:cfg.rows]
+    cell = 3.2 * cfg.l0
+    shape = tuple(int(np.ceil((h - l) / cell)) + 1 for l, h in zip(cfg.domain_lo, cfg.domain_hi))
+    c = np.floor((np.asarray(x)[np.asarray(inner)] - np.asarray(cfg.domain_lo)) / cell).astype(int)
+    caps = []
+    for _ in range(3):
+        caps.append(len(np.unique(c[:, 0] * 10**6 + c[:, 1])))
+        c = c // 2
+    assert caps[0] > caps[1] > caps[2] > 1
+    agg, levels, inverse, uncovered = ppe.grid_hierarchy(sys_, x, cell, cfg.domain_lo, shape,
+                                                         tuple(caps))
+    assert int(uncovered) == 0 and len(levels) == 2
+    return agg, levels, inverse, caps
+
+
+def _prolongation(index, n_coarse):
+    """Dense piecewise-constant P: (fine, coarse), 1 where a fine unknown lies in a cell."""
+    index = np.asarray(index)
+    p = np.zeros((len(index), n_coarse))
+    ok = index < n_coarse
+    p[np.arange(len(index))[ok], index[ok]] = 1.0
+    return p
+
+
+def test_grid_levels_are_galerkin_products(system, grids):
+    """Every grid's 3 x 3 pattern is exactly P^T A P of the level before (the cells are at
+    least the Laplacian radius wide, so no coupling is lost), and the coarsest inverse inverts
+    its product."""
+    sys_, _ = system
+    agg, levels, inverse, caps = grids
+    a = ppe.dense_matrix(sys_)
+    a = np.where(np.asarray(sys_.inner)[:, None] & np.asarray(sys_.inner)[None, :], a, 0.0)
+    p = _prolongation(agg, caps[0])
+    scale = np.abs(a).max()
+    for k, lv in enumerate(levels):
+        expected = p.T @ a @ p
+        got = np.asarray(ppe._dense(lv.nbr, lv.coef))
+        got = got - np.diag(np.where(np.diagonal(expected) > 0, 0.0, 1.0))  # empty slots' unit
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * scale)
+        a, p = expected, _prolongation(lv.parent, caps[k + 1])
+    np.testing.assert_allclose(np.asarray(inverse) @ (p.T @ a @ p), np.eye(caps[-1]),
+                               atol=1e-9)
+
+
+def test_multilevel_preconditioner_is_spd_and_converges(system, grids):
+    """The additive multilevel preconditioner (W-cycle over the grids, over-corrected by 1.5)
+    is a symmetric positive-definite matrix; CG with it reaches the exact solution, in fewer
+    iterations than Jacobi and at most a quarter more than an exact solve of the finest grid
+    (here 36 against 31, Jacobi 60)."""
+    sys_, inner = system
+    agg, levels, inverse, caps = grids
+    pc = ppe.multilevel(sys_, agg, levels, inverse)
+    m = np.asarray(jax.vmap(pc)(jnp.eye(sys_.diag.shape[0])))
+    np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-12 * np.abs(m).max())
+    assert np.linalg.eigvalsh(m).min() > 0
+    zero = jnp.zeros_like(sys_.rhs)
+    exact = np.linalg.solve(ppe.dense_matrix(sys_), np.asarray(sys_.rhs))
+    p_m, it_m, res_m = ppe.solve(sys_, zero, 1e-10, 2000, pc)
+    assert float(res_m) <= 1e-10 * 1.01
+    np.testing.assert_allclose(np.asarray(p_m), exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
+    _, it_j, _ = ppe.solve(sys_, zero, 1e-10, 2000)
+    exact_fine = ppe.multilevel(sys_, agg, (), jnp.asarray(np.linalg.inv(
+        np.asarray(ppe._dense(levels[0].nbr, levels[0].coef)))))  # the finest grid solved exactly
+    _, it_e, _ = ppe.solve(sys_, zero, 1e-10, 2000, exact_fine)
+    assert int(it_e) <= int(it_m) <= 1.25 * int(it_e) and int(it_m) < 0.7 * int(it_j)  # 60

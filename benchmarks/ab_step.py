@@ -50,18 +50,22 @@ def main(argv=None) -> int:
     state = run_to(solver.make_chunk(base.cfg, base.model, (), 50), base.state, base.params,
                    args.t0, 50)
 
-    scans, states, rows = {}, {}, []
+    scans, states, cases, rows = {}, {}, {}, []
     for v in args.variants:
         keys = dict(item.split("=", 1) for item in v.split(",")) if v != "-" else {}
         case = jaxmps.make_case(args.case, dx=args.dx, model=args.model, **keys)
         if case.state.position.shape != state.position.shape:
             raise SystemExit(f"variant {v!r} changes the particle layout: not comparable on one state")
-        vstate = state
-        if state.coarse is not None and (case.state.coarse is None
-                                         or not ppe.same_layout(state.coarse, case.state.coarse)):
-            # another coarse layout (aggregates, grids): the variant's placeholder, built at the
-            # first step of every timed scan
-            vstate = state.replace(coarse=case.state.coarse)
+        cases[v] = case
+    # variants with other coarse layouts (aggregates, grids) cannot share the state's kept level:
+    # then every variant starts from its own placeholder, rebuilt at the first step of each timed
+    # scan (so each pays its refresh; a --length that is a multiple of the variants'
+    # coarse_refresh gives the refresh rate of a long run)
+    fresh = state.coarse is not None and any(
+        c.state.coarse is None or not ppe.same_layout(state.coarse, c.state.coarse)
+        for c in cases.values())
+    for v, case in cases.items():
+        vstate = state.replace(coarse=case.state.coarse) if fresh else state
         states[v] = vstate
         scans[v] = jax.jit(lambda s, p, cfg=case.cfg, model=case.model:
                            solver.scan_steps(s, p, cfg, model, (), args.length))
@@ -69,20 +73,23 @@ def main(argv=None) -> int:
         out = jax.block_until_ready(scans[v](vstate, case.params))
         rows.append({"variant": v, "compile_s": time.perf_counter() - t, "params": case.params,
                      "cg_iterations": float(np.mean(np.asarray(out[1]["cg_iterations"]))),
-                     "status": int(out[0].status)})
-    ms, _, _ = alternate({i: (lambda v=r["variant"], p=r["params"]: scans[v](states[v], p))
+                     "status": int(out[0].status), "coarse_refresh": case.cfg.coarse_refresh,
+                     "coarse_capacities": list(case.cfg.coarse_capacities)})
+    ms, cpu, _ = alternate({i: (lambda v=r["variant"], p=r["params"]: scans[v](states[v], p))
                           for i, r in enumerate(rows)}, args.reps, args.length)
     for i, r in enumerate(rows):
-        r["ms"] = ms[i]
+        r["ms"], r["cpu_ms"] = ms[i], cpu[i]
     print(f"{args.case} {args.model} dx {args.dx:g}, {state.position.shape[0]} particles, from t = "
           f"{float(state.time):.3f} s, {args.reps} alternating {args.length}-step scans\n"
-          "| variant | ms/step min | median | / first (min) | CG it/step | compile s | status |\n"
-          "|---|---|---|---|---|---|---|")
-    first = min(rows[0]["ms"])
+          "| variant | ms/step min | median | / first (min) | CPU ms/step min | / first | CG it/step | compile s | status |\n"
+          "|---|---|---|---|---|---|---|---|---|")
+    first, first_cpu = min(rows[0]["ms"]), min(rows[0]["cpu_ms"])
     for r in rows:
         r.pop("params")
         r["min_ms"], r["median_ms"] = min(r["ms"]), float(np.median(r["ms"]))
+        r["min_cpu_ms"] = min(r["cpu_ms"])
         print(f"| {r['variant']} | {r['min_ms']:.2f} | {r['median_ms']:.2f} | {r['min_ms'] / first:.2f} | "
+              f"{r['min_cpu_ms']:.2f} | {r['min_cpu_ms'] / first_cpu:.2f} | "
               f"{r['cg_iterations']:.1f} | {r['compile_s']:.1f} | {r['status']} |")
     write_json(os.path.join(HERE, "results", f"ab_step_{args.tag}.json"), {
         "benchmark": "ab_step", "commit": commit(), "jax": jax.__version__, "device": str(jax.devices()[0]),

@@ -318,9 +318,11 @@ def test_multilevel_preconditioner_is_spd_and_converges(system, grids):
     sys_, inner = system
     agg, levels, inverse, caps = grids
     pc = ppe.multilevel(sys_, agg, levels, inverse)
-    m = np.asarray(jax.vmap(pc)(jnp.eye(sys_.diag.shape[0])))
-    np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-12 * np.abs(m).max())
-    assert np.linalg.eigvalsh(m).min() > 0
+    for additive in (True, False):  # and its Jacobi-smoothed multiplicative form
+        m = np.asarray(jax.vmap(ppe.multilevel(sys_, agg, levels, inverse, additive))(
+            jnp.eye(sys_.diag.shape[0])))
+        np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-12 * np.abs(m).max())
+        assert np.linalg.eigvalsh(m).min() > 0
     zero = jnp.zeros_like(sys_.rhs)
     exact = np.linalg.solve(ppe.dense_matrix(sys_), np.asarray(sys_.rhs))
     p_m, it_m, res_m = ppe.solve(sys_, zero, 1e-10, 2000, pc)

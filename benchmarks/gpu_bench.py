@@ -77,6 +77,7 @@ def main(argv=None):
         limit_ms = 1e3 * cg_bytes(n, cfg.ppe_width, item) / args.bandwidth
         row = {"model": model, "particles": n, "dx": args.dx, "dt": case.dt,
                "dtype": str(state.position.dtype), "cg_tol": cfg.cg_tol,
+               "coarse_capacities": list(cfg.coarse_capacities),
                "status": int(state.status), "build_s": build_s, "compile_plus_warm_s": compile_s,
                "steps_per_s": args.steps / wall, "ms_per_step": 1e3 * wall / args.steps,
                "cg_iterations_per_step": it,

@@ -86,7 +86,8 @@ def one(dx: float, model: str, warm: int, steps: int, float32: bool, precond: st
         "cpu_ms_per_step": 1e3 * cpu / steps,
         "cg_iterations_per_step": iters, "ms_per_cg_iteration": it_ms,
         "ppe_width": cfg.ppe_width, "ppe_pack": cfg.ppe_pack, "coarse_cell_l0": cfg.coarse_cell,
-        "coarse_capacity": cfg.coarse_capacity, "coarse_refresh": cfg.coarse_refresh, "max_neighbors": cfg.max_neighbors,
+        "coarse_capacity": cfg.coarse_capacity, "coarse_levels": list(cfg.coarse_levels),
+        "coarse_refresh": cfg.coarse_refresh, "max_neighbors": cfg.max_neighbors,
         "particle_steps_per_s": case.n_particles * steps / wall,
     }
 

@@ -66,6 +66,8 @@ def main(argv=None) -> int:
         for c in cases.values())
     for v, case in cases.items():
         vstate = state.replace(coarse=case.state.coarse) if fresh else state
+        if args.t0 == 0:  # from the release: each variant's own initial state (its own table width)
+            vstate = case.state
         states[v] = vstate
         scans[v] = jax.jit(lambda s, p, cfg=case.cfg, model=case.model:
                            solver.scan_steps(s, p, cfg, model, (), args.length))

@@ -353,28 +353,10 @@ def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: floa
       omega: Jacobi damping; < 2 / lambda_max(D^-1 A) keeps M positive definite
         (lambda_max <= 2 for this diagonally dominant A).
     """
-    nc = inverse.shape[0]
-
-    def coarse(r):
-        rc = jax.ops.segment_sum(r, agg, nc + 1)[:nc]
-        # the dense product in the inverse's precision (float32 in a kept level: half the bytes
-        # per CG iteration); it only steers CG: M stays symmetric positive definite (D^-1
-        # dominates the rounding) and the solve converges to its tolerance in r's precision
-        y = (inverse @ rc.astype(inverse.dtype)).astype(r.dtype)
-        return jnp.concatenate([y, jnp.zeros((1,), y.dtype)])[agg]
-
-    if additive:
-        inv_full = 1.0 / system.diag
-        return lambda r: inv_full * r + coarse(r)
-
-    inv_d = omega / system.diag
-
-    def apply(r):
-        z = inv_d * r
-        z = z + coarse(r - system.matvec(z))
-        return z + inv_d * (r - system.matvec(z))
-
-    return apply
+    # the coarse product in the inverse's precision (float32 in a kept level: half the bytes per
+    # CG iteration); it only steers CG: M stays symmetric positive definite (D^-1 dominates the
+    # rounding) and the solve converges to its tolerance in r's precision
+    return multilevel(system, agg, (), inverse, additive=additive, omega=omega)
 
 
 @jax.tree_util.register_dataclass
@@ -536,12 +518,18 @@ def multilevel(system: PPESystem, agg: jax.Array, levels: tuple, inverse: jax.Ar
                additive: bool = True, omega: float = 2.0 / 3.0, sweeps: int = 1, gamma: int = 2,
                alpha: float = 1.5):
     """:func:`two_level` with the coarse problem on cells of about the Laplacian radius solved
-    approximately by one :func:`v_cycle` instead of exactly: the coarse problem grows with N
-    while its solve costs O(cells), and the CG iterations stay near those of the exact solve.
+    approximately by one multigrid cycle (:func:`v_cycle`, by default a W-cycle over-corrected by
+    1.5) instead of exactly: the coarse problem grows with N while its solve costs O(cells), and
+    the CG iterations stay near those of the exact solve (dam break, cold start: 38 / 40 at 56k /
+    214k particles against 35 for an exact solve at 4k; ``benchmarks/README.md``). Without
+    ``levels`` it is :func:`two_level`: ``inverse`` inverts the aggregates' matrix.
 
     Args:
       agg: (R,) level-1 cell of each row (C_1 = none); levels, inverse: :func:`grid_hierarchy`.
       additive: M^-1 = D^-1 + P B P^T (no extra matvec); else Jacobi-smoothed multiplicative.
+      omega, sweeps, gamma, alpha: the cycle's Jacobi damping, sweeps, recursion and
+        over-correction (:func:`v_cycle`; omega also damps the fine Jacobi of the
+        multiplicative form).
     """
     n1 = levels[0].coef.shape[0] if levels else inverse.shape[0]
     dtype = inverse.dtype

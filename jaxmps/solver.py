@@ -218,11 +218,9 @@ def step(state: ParticleState, prm: Params, cfg: StaticConfig,
                 level, agg = ppe.refresh(coarse, frozen, xs, cfg,
                                          lambda flag: neighbors.batch_any(flag, cfg))
                 coarse = level
-            additive = cfg.preconditioner == "additive"
-            if level.levels:
-                precond = ppe.multilevel(frozen, agg, level.levels, level.inverse, additive)
-            else:
-                precond = ppe.two_level(frozen, agg, level.inverse, additive=additive)
+            # no grids: the dense coarse solve (ppe.two_level)
+            precond = ppe.multilevel(frozen, agg, level.levels, level.inverse,
+                                     additive=cfg.preconditioner == "additive")
         p, iters, res = ppe.solve(system, state.pressure[:rows], cfg.cg_tol, cfg.cg_maxiter,
                                   precond)
         p = ops.to_slots(p, n)

@@ -72,10 +72,13 @@ def test_jit_grad_compiles_once(tank):
     assert vg._cache_size() == n == 1
 
 
-def test_dam_break_gradient_before_impact():
+@pytest.mark.parametrize("coarse_solve", ["dense", "multigrid"])
+def test_dam_break_gradient_before_impact(coarse_solve):
     """Small dam break (dx = 0.04), IP1, 40 steps: surge front and column height against the
-    coefficients of the source and the viscosity."""
-    case = jaxmps.make_case("dam_break", dx=0.04, model="ip1", cg_tol=1e-12)
+    coefficients of the source and the viscosity; with either coarse solve of the preconditioner
+    (multigrid forced on this small case: it only steers CG, the gradient is the adjoint's)."""
+    case = jaxmps.make_case("dam_break", dx=0.04, model="ip1", cg_tol=1e-12,
+                            coarse_solve=coarse_solve)
 
     def loss(prm):
         tr = jaxmps.rollout(case, prm, 40, chunk=10)

@@ -89,7 +89,7 @@ SOLVER_KEYS: dict[str, Key] = {
                                       "two-level, jacobi = diagonal only"),
     "coarse_cell": Key(0.0, lo=0.0, hi=1000.0, units="l0", description="aggregate size of the two-level preconditioner (0 = auto: 4 l0, larger where the coarse problem would exceed 512 unknowns, up to 1,280 above ~92,000 particles)"),
     "coarse_capacity": Key(0, type="int", lo=0, hi=8192, description="coarse unknowns (occupied aggregates) of the two-level preconditioner (0 = auto: 1.1x those of the initial layout)"),
-    "coarse_solve": Key("auto", type="str", choices=("auto", "dense", "multigrid"), description="solve of the preconditioner's coarse problem: dense = an explicit inverse of the aggregates' matrix, multigrid = 4 l0 aggregates and a V-cycle over 2 x 2 aggregated grids down to <= 512 cells, auto = multigrid where 4 l0 aggregates would exceed 512 unknowns (about 10,000 particles)"),
+    "coarse_solve": Key("auto", type="str", choices=("auto", "dense", "multigrid"), description="solve of the preconditioner's coarse problem: dense = an explicit inverse of the aggregates' matrix, multigrid = 4 l0 aggregates and a W-cycle over 2 x 2 aggregated grids down to <= 512 cells, auto = multigrid where 4 l0 aggregates would exceed 2,048 unknowns (about 30,000 particles)"),
     "coarse_refresh": Key(0, type="int", lo=0, hi=1000, description="pressure solves between rebuilds of the preconditioner's coarse level (0 = auto: 2 aggregate sides in l0, at least 8; 1 = every step; a kept level only weakens the preconditioner, the solve keeps its tolerance)"),
     "ppe_pack": Key(None, type="bool", description="pack the PPE into its Laplacian pairs once per step (default: above 10,000 particles, where the CG's many matvecs repay the packing)"),
     "cg_maxiter": Key(2000, type="int", lo=1, hi=100000, description="CG iteration limit"),
@@ -429,15 +429,23 @@ def _coarse_capacity(geo: "Geometry", cell: float) -> int:
 #: most cells of a multigrid coarse solve's coarsest grid, which is inverted densely
 COARSEST_CELLS = 512
 
+#: 4 l0 aggregates above which ``coarse_solve="auto"`` takes the multigrid. Below, the dense level
+#: with grown aggregates is as fast or faster: one multigrid application costs several small
+#: kernels (0.34 against 0.11 ms on the 6 m flume at dx 0.01, 14,748 particles, 1,184 aggregates,
+#: where a matvec costs 0.45 ms), which its fewer CG iterations (31 against 38) do not repay:
+#: 1.08-1.11x the dense step; the dam break at dx 0.005 (1,056) reads 0.85 on minima, 1.04 on
+#: medians. At 3,856 (dx 0.0025) it is 0.81 of the dense step, at 14,752 (dx 0.00125) 0.68.
+MULTIGRID_ABOVE = 2048
+
 
 def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
     """Aggregate size (l0), coarse capacity, coarser grids and refresh interval of the two-level
     preconditioners.
 
     Auto size: 4 l0 (performance.md: 17-18 iterations whatever dx). Where that coarse problem
-    exceeds :data:`COARSEST_CELLS` unknowns it is solved by multigrid (``coarse_solve="auto"``):
+    exceeds :data:`MULTIGRID_ABOVE` unknowns it is solved by multigrid (``coarse_solve="auto"``):
     grids of 8, 16, ... l0 cells, sized from the layout like the first, down to one of at most
-    :data:`COARSEST_CELLS`. With ``coarse_solve="dense"`` the aggregates grow instead, by 1.25x
+    :data:`COARSEST_CELLS`. Otherwise (or with ``coarse_solve="dense"``) the aggregates grow, by 1.25x
     until the problem holds at most :func:`coarse_unknowns_max` unknowns: its explicit inverse
     costs ~n^3 flops at every refresh and ~n^2 per CG iteration. Auto refresh: every 2 aggregate
     sides in l0 (8 steps at 4 l0): a particle moves ~0.1-0.2 l0 a step, so a level is rebuilt
@@ -452,7 +460,7 @@ def _coarse_level(geo: "Geometry", l0: float, s: dict) -> dict:
     solve = s["coarse_solve"]
     if solve == "auto":
         # explicit capacities, and cells too narrow for a 3 x 3 pattern, stay dense
-        solve = ("multigrid" if cap > COARSEST_CELLS and not s["coarse_capacity"]
+        solve = ("multigrid" if cap > MULTIGRID_ABOVE and not s["coarse_capacity"]
                  and cell >= s["re_lap"] else "dense")
     levels = []
     if solve == "multigrid":

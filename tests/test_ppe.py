@@ -203,9 +203,11 @@ def test_a_kept_coarse_level_only_weakens_the_preconditioner(system, hydro_case)
 def test_coarse_level_is_sized_from_the_layout_and_bounded():
     """Auto aggregates: 4 l0 with room for 1.1x the initial occupied cells, grown where the
     dense coarse problem would exceed 512 unknowns (up to 1,280 for the largest systems), kept
-    for 2 aggregate sides' worth of steps (at least 8); an explicit size is kept."""
+    for 2 aggregate sides' worth of steps (at least 8); above MULTIGRID_ABOVE aggregates of 4 l0
+    the multigrid instead; an explicit size is kept."""
     import jaxmps
-    from jaxmps.cases import coarse_unknowns_max
+    from jaxmps import cases
+    from jaxmps.cases import check, coarse_unknowns_max
 
     c = jaxmps.make_case("dam_break", dx=0.02)
     assert c.cfg.preconditioner == "additive" and c.cfg.coarse_cell == 4.0
@@ -215,12 +217,17 @@ def test_coarse_level_is_sized_from_the_layout_and_bounded():
     fine = jaxmps.make_case("dam_break", dx=0.005, coarse_solve="dense")
     assert fine.cfg.coarse_cell > 4.0 and fine.cfg.coarse_capacity <= 512
     assert fine.cfg.coarse_refresh == round(2 * fine.cfg.coarse_cell) > 8
-    # auto: 4 l0 aggregates too many to invert densely are solved by multigrid, down to a grid
-    # of at most 512 cells, each grid smaller than the one before
-    multi = jaxmps.make_case("dam_break", dx=0.005)
-    caps = multi.cfg.coarse_capacities
-    assert multi.cfg.coarse_cell == 4.0 and caps[0] > 512 >= caps[-1] and len(caps) >= 2
-    assert all(a > b for a, b in zip(caps, caps[1:])) and multi.cfg.coarse_refresh == 8
+    # auto: more 4 l0 aggregates than MULTIGRID_ABOVE are solved by multigrid, down to a grid
+    # of at most 512 cells, each grid smaller than the one before (the geometry alone: 56,028
+    # particles at dx 0.0025); fewer stay dense
+    assert fine.cfg == jaxmps.make_case("dam_break", dx=0.005).cfg
+    spec = cases._spec("dam_break")
+    s = check({**spec.defaults, "dx": 0.0025}, cases.case_keys("dam_break"), "dam_break")
+    level = cases._coarse_level(spec.build(s), 0.0025, s)
+    caps = (level["coarse_capacity"],) + level["coarse_levels"]
+    assert level["coarse_cell"] == 4.0 and caps[0] > cases.MULTIGRID_ABOVE and caps[-1] <= 512
+    assert len(caps) >= 3 and all(a > b for a, b in zip(caps, caps[1:]))
+    assert level["coarse_refresh"] == 8
     with pytest.raises(ConfigError, match="coarse_cell >= re_lap"):
         jaxmps.make_case("dam_break", dx=0.02, coarse_solve="multigrid", coarse_cell=3.0)
     assert [coarse_unknowns_max(n) for n in (4_428, 92_160, 214_428, 10**7)] == [512, 512, 1191, 1280]

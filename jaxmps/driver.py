@@ -257,7 +257,8 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     The file is rewritten with everything up to the checkpoint (frames and probe samples written
     after it are dropped and computed again), then the run continues to its original end. On the
     same machine the result equals the uninterrupted run's: the state, neighbour table and
-    capacities are restored exactly.
+    capacities are restored exactly (a multigrid coarse level, whose grids run files do not
+    store, is rebuilt at the first step: the result then agrees to the CG tolerance).
 
     Raises:
       RunFileError: the file is missing, not a run file, damaged, or has no checkpoint.

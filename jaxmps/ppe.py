@@ -199,15 +199,34 @@ def aggregates(position, inner, cell: float, lo, shape, capacity: int):
     Returns:
       (agg (R,) int32, n_occupied () int32).
     """
-    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
-    c = jnp.clip(c, 0, jnp.asarray(shape) - 1)
+    c = _grid_cell(position, cell, lo, shape)
     big = shape[0] * shape[1]
     raw = jnp.where(inner, c[:, 0] + shape[0] * c[:, 1], big)
-    occupied = jnp.zeros(big + 1, jnp.int32).at[raw].set(1)[:big]
+    rank, n_occupied = _rank_occupied(raw, big, capacity)
+    return jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw], n_occupied
+
+
+def _grid_cell(position, cell: float, lo, shape) -> jax.Array:
+    """(M, 2) int32 cell of each position (m) on the grid of square cells of side ``cell`` (m)
+    from ``lo``, clipped to ``shape``."""
+    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
+    return jnp.clip(c, 0, jnp.asarray(shape) - 1)
+
+
+def _rank_occupied(raw, n_cells: int, capacity: int):
+    """Compact numbering of the occupied cells of a grid (a scan over its occupancy, no sort).
+
+    Args:
+      raw: (M,) flat cell of each member (``n_cells`` = none).
+
+    Returns:
+      (rank (n_cells,) int32: each cell's number among the occupied ones, ``capacity`` for empty
+      cells and those beyond the capacity; n_occupied () int32).
+    """
+    occupied = jnp.zeros(n_cells + 1, jnp.int32).at[raw].set(1)[:n_cells]
     rank = jax.lax.associative_scan(jnp.add, occupied) - 1
-    agg = jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw]
-    agg = jnp.where(inner & (agg < capacity), agg, capacity).astype(jnp.int32)
-    return agg, jnp.sum(occupied)
+    rank = jnp.where((occupied > 0) & (rank < capacity), rank, capacity).astype(jnp.int32)
+    return rank, jnp.sum(occupied)
 
 
 @jax.tree_util.register_dataclass
@@ -315,23 +334,25 @@ def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "St
     """
     cap = cfg.coarse_capacity
 
+    def uncovered_by(agg):
+        return jnp.sum(system.inner & (agg >= cap)).astype(jnp.int32)
+
     def rebuild():
         dtype = level.inverse.dtype  # the level's own
         if cfg.coarse_levels:
-            agg, grids, inverse, uncovered = grid_hierarchy(
+            agg, grids, inverse, _ = grid_hierarchy(
                 system, position, cfg.coarse_cell * cfg.l0, cfg.domain_lo, cfg.coarse_shape,
                 cfg.coarse_capacities)
             grids = tuple(dataclasses.replace(g, coef=g.coef.astype(o.coef.dtype))
                           for g, o in zip(grids, level.levels))
-            return CoarseLevel(agg=agg, inverse=inverse.astype(dtype), age=jnp.int32(0),
-                               uncovered=uncovered, levels=grids)
-        agg, _ = aggregates(position, system.inner, cfg.coarse_cell * cfg.l0, cfg.domain_lo,
-                            cfg.coarse_shape, cap)
-        inverse = coarse_inverse(system, agg, cap).astype(dtype)
-        return CoarseLevel(agg=agg, inverse=inverse, age=jnp.int32(0),
-                           uncovered=jnp.sum(system.inner & (agg >= cap)).astype(jnp.int32))
+        else:
+            agg, _ = aggregates(position, system.inner, cfg.coarse_cell * cfg.l0, cfg.domain_lo,
+                                cfg.coarse_shape, cap)
+            grids, inverse = (), coarse_inverse(system, agg, cap)
+        return CoarseLevel(agg=agg, inverse=inverse.astype(dtype), age=jnp.int32(0),
+                           uncovered=uncovered_by(agg), levels=grids)
 
-    uncovered = jnp.sum(system.inner & (level.agg >= cap)).astype(jnp.int32)
+    uncovered = uncovered_by(level.agg)
     need = ((level.age >= cfg.coarse_refresh)
             | (uncovered - level.uncovered > STALE_FRACTION * jnp.sum(system.inner)))
     level = jax.lax.cond(decide(need), rebuild, lambda: level)
@@ -385,7 +406,8 @@ class GridLevel:
 
 
 def _compact_cells(cell_xy, valid, shape, capacity: int):
-    """Number the occupied cells of a grid compactly (a scan over the grid's occupancy, no sort).
+    """Number the occupied cells of a grid compactly (:func:`_rank_occupied`), with their grid
+    cells and neighbours.
 
     Args:
       cell_xy: (M, 2) int32 grid cell of each member, clipped to ``shape``; valid: (M,) bool.
@@ -399,9 +421,7 @@ def _compact_cells(cell_xy, valid, shape, capacity: int):
     nx, ny = shape
     big = nx * ny
     raw = jnp.where(valid, cell_xy[:, 0] * ny + cell_xy[:, 1], big)
-    occupied = jnp.zeros(big + 1, jnp.int32).at[raw].set(1)[:big]
-    rank = jax.lax.associative_scan(jnp.add, occupied) - 1
-    rank = jnp.where((occupied > 0) & (rank < capacity), rank, capacity).astype(jnp.int32)
+    rank, _ = _rank_occupied(raw, big, capacity)
     index = jnp.concatenate([rank, jnp.full((1,), capacity, jnp.int32)])[raw]
     flat = jnp.zeros(capacity + 1, jnp.int32).at[rank].set(jnp.arange(big, dtype=jnp.int32))
     used = jnp.zeros(capacity + 1, bool).at[rank].set(True)[:capacity]
@@ -449,10 +469,9 @@ def grid_hierarchy(system: PPESystem, position, cell: float, lo, shape, capaciti
       the last), inverse (C_L, C_L) of the last level's matrix, uncovered () inner rows without
       a cell).
     """
-    c = jnp.floor((position - jnp.asarray(lo, position.dtype)) / cell).astype(jnp.int32)
     shape = tuple(int(s) for s in shape)
-    xy_rows = jnp.clip(c, 0, jnp.asarray(shape) - 1)
-    agg, xy, nbr = _compact_cells(xy_rows, system.inner, shape, capacities[0])
+    agg, xy, nbr = _compact_cells(_grid_cell(position, cell, lo, shape), system.inner, shape,
+                                  capacities[0])
     # level 1: the fine system's entries moved onto cells
     cj = gather(agg, system.idx, masked=True)  # padding has a zero coefficient
     ci = jnp.broadcast_to(agg[:, None], cj.shape)

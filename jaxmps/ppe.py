@@ -340,7 +340,7 @@ def refresh(level: CoarseLevel, system: PPESystem, position: jax.Array, cfg: "St
     def rebuild():
         dtype = level.inverse.dtype  # the level's own
         if cfg.coarse_levels:
-            agg, grids, inverse, _ = grid_hierarchy(
+            agg, grids, inverse = grid_hierarchy(
                 system, position, cfg.coarse_cell * cfg.l0, cfg.domain_lo, cfg.coarse_shape,
                 cfg.coarse_capacities)
             grids = tuple(dataclasses.replace(g, coef=g.coef.astype(o.coef.dtype))
@@ -465,9 +465,9 @@ def grid_hierarchy(system: PPESystem, position, cell: float, lo, shape, capaciti
       capacities: static compact cells kept per level, finest first (the last <= a few hundred).
 
     Returns:
-      (agg (R,) level-1 cell of each row (capacities[0] = none), levels (GridLevel per level but
-      the last), inverse (C_L, C_L) of the last level's matrix, uncovered () inner rows without
-      a cell).
+      (agg (R,) level-1 cell of each row (capacities[0] = none: not an unknown, or beyond the
+      capacity), levels (GridLevel per level but the last), inverse (C_L, C_L) of the last
+      level's matrix).
     """
     shape = tuple(int(s) for s in shape)
     agg, xy, nbr = _compact_cells(_grid_cell(position, cell, lo, shape), system.inner, shape,
@@ -489,8 +489,7 @@ def grid_hierarchy(system: PPESystem, position, cell: float, lo, shape, capaciti
         xy, nbr, coef = xy2, nbr2, coef2
     a = _dense(nbr, coef)
     inv = jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(a), True), jnp.eye(a.shape[0], dtype=a.dtype))
-    uncovered = jnp.sum(system.inner & (agg >= capacities[0])).astype(jnp.int32)
-    return agg, tuple(levels), 0.5 * (inv + inv.T), uncovered
+    return agg, tuple(levels), 0.5 * (inv + inv.T)
 
 
 def _restrict(level: GridLevel, r: jax.Array, n_coarse: int) -> jax.Array:

@@ -282,8 +282,8 @@ def grids(system, hydro_case):
         caps.append(len(np.unique(c[:, 0] * 10**6 + c[:, 1])))
         c = c // 2
     assert caps[0] > caps[1] > caps[2] > 1
-    agg, levels, inverse, uncovered = ppe.grid_hierarchy(sys_, x, cell, cfg.domain_lo, shape,
-                                                         tuple(caps))
+    agg, levels, inverse = ppe.grid_hierarchy(sys_, x, cell, cfg.domain_lo, shape, tuple(caps))
+    uncovered = np.sum(np.asarray(inner) & (np.asarray(agg) >= caps[0]))
     assert int(uncovered) == 0 and len(levels) == 2
     return agg, levels, inverse, caps
 

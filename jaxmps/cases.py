@@ -79,7 +79,7 @@ SOLVER_KEYS: dict[str, Key] = {
     "re_pnd": Key(2.1, lo=1.0, hi=6.0, units="l0", description="PND radius"),
     "re_grad": Key(2.1, lo=1.0, hi=6.0, units="l0", description="gradient radius"),
     "re_lap": Key(3.1, lo=1.0, hi=6.0, units="l0", description="Laplacian radius"),
-    "skin": Key(0.45, lo=0.0, hi=2.0, units="l0", description="neighbour-list skin (rebuild when a particle moved skin/2)"),
+    "skin": Key(0.45, lo=0.0, hi=2.0, units="l0", description="neighbour-list skin (rebuild when two nearby particles moved skin relative to each other)"),
     "max_neighbors": Key(0, type="int", lo=0, hi=4096, description="neighbour table width K (0 = auto)"),
     "cell_capacity": Key(0, type="int", lo=0, hi=4096, description="particles per row of three cells in the cell list (0 = auto)"),
     "cg_tol": Key(0.0, lo=0.0, hi=0.1, description="CG relative residual (0 = 1e-8 in float64, 1e-5 in float32)"),

@@ -41,8 +41,9 @@ class StaticConfig:
       l0: initial particle spacing, m.
       re_pnd, re_grad, re_lap: radii of the PND, gradient (and divergence) and Laplacian
         operators, in units of l0 (defaults 2.1 / 2.1 / 3.1, the Koshizuka-lab sample code).
-      skin: extra neighbour-list radius, in units of l0: the table stays valid while no particle
-        has moved more than skin / 2 since it was built.
+      skin: extra neighbour-list radius, in units of l0: the table stays valid while no two
+        nearby particles have moved by more than skin relative to each other since it was built
+        (:func:`jaxmps.neighbors.needs_rebuild`).
       capacity: number of particle slots N.
       table_rows: number R of leading slots that have a row in the neighbour table (None: all
         N). The slots from R on must be dummies: they only complete the number density of

@@ -122,8 +122,8 @@ class NeighborList:
         particles (the build skips inactive ones and the step drops those it deactivates), so
         a slot is a real pair iff idx < capacity.
       ref_position: (capacity, 2) m. Positions the table was built at; the table lists every
-        pair closer than ``cutoff = r_max + skin`` there, so it stays complete while no particle
-        has moved more than ``skin / 2``.
+        pair closer than ``cutoff = r_max + skin`` there, so it stays complete while no two
+        nearby particles have moved by more than ``skin`` relative to each other.
       count: (R,) int32. True neighbour count at build time (may exceed K on overflow).
       near_count: (R,) int32, or None. Pairs closer than ``StaticConfig.near_cutoff`` at
         build time: :func:`jaxmps.neighbors.build` stores them first, in columns

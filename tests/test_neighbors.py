@@ -114,26 +114,69 @@ def test_out_of_domain_sets_bit():
     assert int(status) & Status.OUT_OF_DOMAIN
 
 
-def test_update_rebuilds_only_past_half_skin():
+def _complete(nbr, x, active, radius):
+    """Every active pair closer than ``radius`` at ``x`` is in the table (brute force)."""
+    return all(want <= got for want, got in
+               zip(neighbors.brute_force(x, active, radius), _sets(nbr, x.shape[0])))
+
+
+def test_update_rebuilds_only_past_a_relative_skin():
+    """Only relative motion stales the table: a translated cloud, or one particle moved by less
+    than the skin, keeps it (and it is still complete at r_max); moved by more, it is rebuilt."""
     x, active = _cloud()
     cfg = _cfg()
     nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0))
-    small = x + 0.2 * cfg.skin * cfg.l0
+    shifted = x + jnp.array([3.0, -2.0]) * cfg.skin * cfg.l0
+    assert not bool(neighbors.needs_rebuild(nbr, shifted, active, cfg))
+    small = x.at[0, 0].add(0.9 * cfg.skin * cfg.l0)
     assert not bool(neighbors.needs_rebuild(nbr, small, active, cfg))
-    big = x.at[0].add(0.6 * cfg.skin * cfg.l0)
+    assert _complete(nbr, small, active, cfg.r_max)
+    big = x.at[0, 0].add(1.1 * cfg.skin * cfg.l0)
     assert bool(neighbors.needs_rebuild(nbr, big, active, cfg))
     nbr2, _ = neighbors.update(nbr, big, active, cfg, jnp.int32(0))
     assert _sets(nbr2, 600) == neighbors.brute_force(big, active, cfg.cutoff)
 
 
+def test_kept_table_is_complete_under_random_relative_motion():
+    """The criterion is a bound, never a guess. Smooth flows (translation plus a sine shear, up
+    to several skins) and particle-wise noise (up to 1.2 skin each, so pairs can close by more
+    than the skin): whenever it keeps the table, every pair within r_max is in it. It keeps
+    some of both kinds and rebuilds others (a test that only kept or only rebuilt would prove
+    nothing); with its threshold loosened 1.75x, the noise trials break this test (the bound is
+    ~1.6x conservative for noise, exact for a rigid motion)."""
+    x, active = _cloud(seed=3)
+    cfg = _cfg()
+    nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0))
+    rng = np.random.default_rng(7)
+    skin = cfg.skin * cfg.l0
+    kept, rebuilt = {"flow": 0, "noise": 0}, 0
+    for trial in range(48):
+        shift = rng.normal(size=2) * 0.05
+        if trial % 2:
+            k = rng.normal(size=2) * 2.0  # wavenumbers over the 0.5 m box, 1/m
+            flow = np.stack([np.sin(k[0] * x[:, 1]), np.cos(k[1] * x[:, 0])], 1)
+            d, kind = skin * rng.uniform(0.5, 8.0) * flow, "flow"
+        else:
+            ang = rng.uniform(0, 2 * np.pi, x.shape[0])
+            mag = skin * rng.uniform(0.2, 1.2) * np.sqrt(rng.random(x.shape[0]))
+            d, kind = mag[:, None] * np.stack([np.cos(ang), np.sin(ang)], 1), "noise"
+        y = x + jnp.asarray(d + shift)
+        if bool(neighbors.needs_rebuild(nbr, y, active, cfg)):
+            rebuilt += 1
+        else:
+            kept[kind] += 1
+            assert _complete(nbr, y, active, cfg.r_max), (trial, kind)
+    assert min(kept.values()) >= 3 and rebuilt >= 5, (kept, rebuilt)
+
+
 def test_vmapped_update_shares_the_rebuild_under_a_named_axis():
-    """Two members, only the second moved past half the skin. Unnamed, ``vmap`` turns the
+    """Two members, only the second moved past the skin. Unnamed, ``vmap`` turns the
     ``cond`` into a select (both branches run for both members); with ``batch_axis`` named, the
     decision is shared: a real ``cond`` that rebuilds both, each table complete for its member."""
     x, active = _cloud()
     cfg = _cfg()
     nbr, _ = neighbors.build(x, active, cfg, jnp.int32(0))
-    xs = jnp.stack([x, x.at[0].add(0.6 * cfg.skin * cfg.l0)])
+    xs = jnp.stack([x, x.at[0, 0].add(1.1 * cfg.skin * cfg.l0)])
 
     def run(c):
         return jax.vmap(lambda y: neighbors.update(nbr, y, active, c, jnp.int32(0)),

@@ -34,6 +34,21 @@ def _timeit(fn, *args, n=20):
     return sorted(times)[len(times) // 2]
 
 
+def _timeit_pair(fa, fb, arg, n=15):
+    """Minima of ``fa(arg)`` and ``fb(arg)`` called alternately: a difference of the two that
+    the machine's drift between two separate medians cannot turn negative."""
+    import jax
+
+    jax.block_until_ready((fa(arg), fb(arg)))
+    ta, tb = [], []
+    for _ in range(n):
+        for fn, times in ((fa, ta), (fb, tb)):
+            t = time.perf_counter()
+            jax.block_until_ready(fn(arg))
+            times.append(time.perf_counter() - t)
+    return min(ta), min(tb)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dx", type=float, default=0.01)
@@ -89,16 +104,15 @@ def main(argv=None):
     # builds it (packed above 10,000 particles: cfg.ppe_pack),
     # one single step, and the same step with the CG capped at one iteration (= all but CG)
     s = state
-    build = jax.jit(lambda x: neighbors.build(x, s.active, cfg, jnp.int32(0)))
+    build = jax.jit(lambda x: neighbors.build(x, s.active, cfg, jnp.int32(0), s.kind))  # as the step
     t_build = _timeit(build, s.position)
     system = ppe_system(s, cfg, prm)
     mv = jax.jit(lambda p: jax.lax.fori_loop(0, 50, lambda i, q: system.matvec(q) * 1e-3 + q, p))
     t_matvec = _timeit(mv, s.pressure[:cfg.rows], n=5) / 50  # the system's rows
     step1 = jax.jit(lambda s: solver.step(s, prm, cfg, case.model))
-    t_step = _timeit(step1, s, n=10)
     cfg1 = cfg.replace(cg_maxiter=1)
     step0 = jax.jit(lambda s: solver.step(s, prm, cfg1, case.model))
-    t_rest = _timeit(step0, s, n=10)
+    t_step, t_rest = _timeit_pair(step1, step0, s)
 
     res = {
         "case": "dam_break", "model": args.model, "dx": args.dx, "dt": case.dt,

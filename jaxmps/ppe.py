@@ -374,9 +374,6 @@ def two_level(system: PPESystem, agg: jax.Array, inverse: jax.Array, omega: floa
       omega: Jacobi damping; < 2 / lambda_max(D^-1 A) keeps M positive definite
         (lambda_max <= 2 for this diagonally dominant A).
     """
-    # the coarse product in the inverse's precision (float32 in a kept level: half the bytes per
-    # CG iteration); it only steers CG: M stays symmetric positive definite (D^-1 dominates the
-    # rounding) and the solve converges to its tolerance in r's precision
     return multilevel(system, agg, (), inverse, additive=additive, omega=omega)
 
 
@@ -512,7 +509,10 @@ def v_cycle(levels: tuple, inverse: jax.Array, r: jax.Array, omega: float = 2.0 
     diagonally dominant matrices), so the scaled coarse step stays a contraction for
     alpha < 2. alpha > 1 makes up for the piecewise-constant prolongation, which on its own
     corrects smooth errors by about half per level."""
-    if not levels:  # in the inverse's precision, as in two_level
+    if not levels:
+        # the dense product in the inverse's precision (float32 in a kept level: half the bytes
+        # per CG iteration); it only steers CG: M stays symmetric positive definite (D^-1
+        # dominates the rounding) and the solve converges to its tolerance in r's precision
         return (inverse @ r.astype(inverse.dtype)).astype(r.dtype)
     lv = levels[0]
     d = lv.coef[:, 4]

@@ -38,6 +38,16 @@ def cell_coords(position: jax.Array, cfg: StaticConfig) -> tuple[jax.Array, jax.
     return jnp.clip(c, 0, shape - 1), inside
 
 
+def flat_cell(position: jax.Array, active: jax.Array,
+              cfg: StaticConfig) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(N,) int32 flat cell id ``cx + nx * cy`` of every active slot (inactive: ``nx * ny``, past
+    every cell), with the (N, 2) clipped cell coordinates and the in-domain mask of
+    :func:`cell_coords`."""
+    cxy, inside = cell_coords(position, cfg)
+    nx, ny = cfg.grid_shape
+    return jnp.where(active, cxy[:, 0] + nx * cxy[:, 1], nx * ny), cxy, inside
+
+
 def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
           status: jax.Array, kind: jax.Array | None = None) -> tuple[NeighborList, jax.Array]:
     """Build the neighbour table of every active particle among the first R = ``cfg.rows``
@@ -69,10 +79,9 @@ def build(position: jax.Array, active: jax.Array, cfg: StaticConfig,
     r_cap, k_cap = cfg.cell_capacity, cfg.max_neighbors
     position = jax.lax.stop_gradient(position)  # neighbour indices are discrete: no gradient
 
-    cxy, inside = cell_coords(position, cfg)
+    cell, cxy, inside = flat_cell(position, active, cfg)
     if cfg.out_of_domain == "stop":  # else the step turns the particle into a ghost
         status = set_status(status, Status.OUT_OF_DOMAIN, jnp.any(active & ~inside))
-    cell = jnp.where(active, cxy[:, 0] + nx * cxy[:, 1], n_cells)  # inactive sort last
     order, cell_sorted = sort_by_cell(cell, n_cells)
     # int32 throughout: under x64, int64 temporaries cost extra conversion passes over (N, 3M)
     start = jnp.searchsorted(cell_sorted, jnp.arange(n_cells + 1, dtype=jnp.int32),
@@ -258,10 +267,10 @@ def needs_rebuild(nbr: NeighborList, position: jax.Array, active: jax.Array,
 def _relative_moved(d: jax.Array, position: jax.Array, active: jax.Array,
                     cfg: StaticConfig) -> jax.Array:
     """The bound of :func:`needs_rebuild` over the cell grid, from the displacements d (N, 2) m."""
-    cxy, _ = cell_coords(jax.lax.stop_gradient(position), cfg)  # clipped: adjacency survives
+    # clipped cells: adjacency survives; inactive slots fall in the dropped bin nx * ny
+    cell, _, _ = flat_cell(jax.lax.stop_gradient(position), active, cfg)
     nx, ny = cfg.grid_shape
     cells, k = nx * ny, d.shape[1]
-    cell = jnp.where(active, cxy[:, 0] + nx * cxy[:, 1], cells)  # inactive: a dropped bin
     # per-cell box of the displacements as (max d, max -d); an empty cell is (-inf, -inf)
     box = jax.ops.segment_max(jnp.concatenate([d, -d], axis=1), cell,
                               num_segments=cells + 1)[:cells].reshape(ny, nx, 2 * k)

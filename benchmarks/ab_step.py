@@ -65,9 +65,10 @@ def main(argv=None) -> int:
         c.state.coarse is None or not ppe.same_layout(state.coarse, c.state.coarse)
         for c in cases.values())
     for v, case in cases.items():
-        vstate = state.replace(coarse=case.state.coarse) if fresh else state
         if args.t0 == 0:  # from the release: each variant's own initial state (its own table width)
             vstate = case.state
+        else:
+            vstate = state.replace(coarse=case.state.coarse) if fresh else state
         states[v] = vstate
         scans[v] = jax.jit(lambda s, p, cfg=case.cfg, model=case.model:
                            solver.scan_steps(s, p, cfg, model, (), args.length))

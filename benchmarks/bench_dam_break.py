@@ -18,7 +18,7 @@ import os
 import platform
 import time
 
-from _util import commit, ppe_system, run_to  # benchmarks/_util.py (the script's own folder is on sys.path)
+from _util import alternate, commit, ppe_system, run_to  # benchmarks/_util.py (the script's own folder is on sys.path)
 
 
 
@@ -32,21 +32,6 @@ def _timeit(fn, *args, n=20):
         jax.block_until_ready(fn(*args))
         times.append(time.perf_counter() - t)
     return sorted(times)[len(times) // 2]
-
-
-def _timeit_pair(fa, fb, arg, n=15):
-    """Minima of ``fa(arg)`` and ``fb(arg)`` called alternately: a difference of the two that
-    the machine's drift between two separate medians cannot turn negative."""
-    import jax
-
-    jax.block_until_ready((fa(arg), fb(arg)))
-    ta, tb = [], []
-    for _ in range(n):
-        for fn, times in ((fa, ta), (fb, tb)):
-            t = time.perf_counter()
-            jax.block_until_ready(fn(arg))
-            times.append(time.perf_counter() - t)
-    return min(ta), min(tb)
 
 
 def main(argv=None):
@@ -112,7 +97,10 @@ def main(argv=None):
     step1 = jax.jit(lambda s: solver.step(s, prm, cfg, case.model))
     cfg1 = cfg.replace(cg_maxiter=1)
     step0 = jax.jit(lambda s: solver.step(s, prm, cfg1, case.model))
-    t_step, t_rest = _timeit_pair(step1, step0, s)
+    jax.block_until_ready((step1(s), step0(s)))  # compiled before timing
+    # alternately, minima: the drift between two separate medians could make the CG's share negative
+    ms, _, _ = alternate({"step": lambda: step1(s), "rest": lambda: step0(s)}, 15, 1)
+    t_step, t_rest = 1e-3 * min(ms["step"]), 1e-3 * min(ms["rest"])
 
     res = {
         "case": "dam_break", "model": args.model, "dx": args.dx, "dt": case.dt,

@@ -70,6 +70,7 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, 
     if t0 is not None:
         kw["t0"] = t0
     case = jaxmps.make_case("solitary_wave", **kw)
+    h = case.settings["depth_built"]  # the theory's depth: h rounded to whole rows (hex lattice)
     k, c = case.settings["wave_k"], case.settings["celerity"]
     tau = 1.0 / (k * c)
     # until the crest has passed the far gauge and the tail behind it at 2.0 m has been seen,
@@ -327,7 +328,10 @@ def main():
     extra = {}
     for item in args.set:
         key, _, value = item.partition("=")
-        extra[key] = float(value)
+        try:
+            extra[key] = float(value)
+        except ValueError:  # a string key, e.g. lattice=hex
+            extra[key] = value
     results = []
     tag = args.tag or f"{'stroke' if args.stroke else 'goring'}_dx{args.dx}"
     try:

@@ -1,4 +1,5 @@
-"""Geometry of walls and fluid blocks on the square particle lattice.
+"""Geometry of walls and fluid blocks on the square particle lattice (and, for flat flumes and
+tanks, the hexagonal one: :func:`hex_nodes`, :func:`hex_kinds`).
 
 Particles sit on lattice nodes i * l0. A tank of inner width W has its first wall layer on the
 lines x = 0, x = W and z = 0; fluid fills nodes strictly inside, so the fluid's physical edge
@@ -16,6 +17,7 @@ import math
 
 import numpy as np
 
+from .config import HEX_ROW, HEX_SPACING
 from .state import Kind
 
 
@@ -163,3 +165,36 @@ def piston(height: float, l0: float, n_wall: int, n_dummy: int,
         pos.append(np.stack([np.full_like(zs, -k * l0), zs], 1))
         kinds.append(np.full(len(zs), Kind.WALL if k < n_wall else Kind.DUMMY, np.int8))
     return np.concatenate(pos), np.concatenate(kinds)
+
+
+def hex_nodes(x_range: tuple[float, float], z_range: tuple[float, float], l0: float,
+              x0: float, z0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes of the hexagonal lattice of the square lattice's number density (one particle per
+    l0^2; :data:`~jaxmps.config.HEX_SPACING`, :data:`~jaxmps.config.HEX_ROW`) inside a box.
+
+    Row j lies on z = z0 + j HEX_ROW l0 and holds x = x0 + (i + (j mod 2) / 2) HEX_SPACING l0:
+    horizontal rows, every other one shifted by half a spacing, so a horizontal floor or free
+    surface is one row and every interior particle has six nearest neighbours.
+
+    Returns:
+      (positions (n, 2) m, row index j (n,) int) of the nodes with x in ``x_range`` and z in
+      ``z_range`` (m, inclusive).
+    """
+    a, dz = HEX_SPACING * l0, HEX_ROW * l0
+    tol = 1e-9 * l0
+    j = np.arange(int(math.floor((z_range[0] - z0) / dz - 1e-9)), int(math.ceil((z_range[1] - z0) / dz + 1e-9)) + 1)
+    i = np.arange(int(math.floor((x_range[0] - x0) / a)) - 1, int(math.ceil((x_range[1] - x0) / a)) + 2)
+    I, J = np.meshgrid(i, j, indexing="ij")
+    x = x0 + (I + 0.5 * (J % 2)) * a
+    z = z0 + J * dz
+    keep = ((x >= x_range[0] - tol) & (x <= x_range[1] + tol)
+            & (z >= z_range[0] - tol) & (z <= z_range[1] + tol))
+    return np.stack([x[keep], z[keep]], axis=1), J[keep]
+
+
+def hex_kinds(behind: np.ndarray, l0: float, n_wall: int, n_dummy: int) -> np.ndarray:
+    """(n,) int8 kinds of hex-lattice nodes from their distance ``behind`` (m) behind the wall
+    face (<= 0: on the fluid side): WALL within ``n_wall`` l0 of the face, DUMMY to
+    ``n_wall + n_dummy`` l0 (the square lattice's layer thicknesses), -1 deeper (dropped)."""
+    k = np.where(behind < n_wall * l0, Kind.WALL, Kind.DUMMY)
+    return np.where(behind < (n_wall + n_dummy) * l0, k, -1).astype(np.int8)

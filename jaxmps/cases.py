@@ -135,6 +135,7 @@ class Geometry:
     params: dict = dataclasses.field(default_factory=dict)  # Params leaves the geometry fixes
     solid: dict | None = None  # elastic body (jaxmps.fsi): reference particles, slots, options
     l0: float | None = None  # particle spacing when not the dx key (a solid-only case's solid_dx)
+    lattice: str = "square"  # initial lattice: the reference values n0, lambda come from it
 
 
 def _layers(s) -> tuple[int, int]:
@@ -360,7 +361,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         preconditioner=s["preconditioner"], **_coarse_level(geo, l0, s),
         ppe_pack=(len(geo.position) > PACK_ABOVE) if s["ppe_pack"] is None else s["ppe_pack"],
         out_of_domain=s["out_of_domain"], motions=geo.motions,
-        table_rows=table_rows(geo.kind))
+        table_rows=table_rows(geo.kind), lattice=geo.lattice)
 
     values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
     values.update(model.defaults)

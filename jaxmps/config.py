@@ -14,21 +14,46 @@ from typing import Any
 import numpy as np
 
 
-def lattice_reference(re_over_l0: float, dim: int = 2) -> dict[str, float]:
-    """Reference PND n0, Laplacian lambda/l0^2 and neighbour count N0 on a square lattice.
+#: hexagonal (triangular) lattice of the same number density as the square one of spacing l0:
+#: neighbour spacing a = sqrt(2 / sqrt 3) l0 ~ 1.0746 l0, rows sqrt(3)/2 a ~ 0.9306 l0 apart
+HEX_SPACING = math.sqrt(2.0 / math.sqrt(3.0))
+HEX_ROW = 0.5 * math.sqrt(3.0) * HEX_SPACING
+LATTICES = ("square", "hex")
 
-    Particle i sits at the origin of a lattice of unit spacing with offsets -4..4 (enlarged when
-    the radius needs it) in each axis, as in MPS-Basic ``refvalues.cpp`` (``method.md`` §1).
+
+def lattice_offsets(re_over_l0: float, dim: int = 2, lattice: str = "square") -> np.ndarray:
+    """(n, dim) offsets, in units of l0, of the lattice nodes within ``re_over_l0`` of a node
+    (the node itself excluded). ``lattice``: ``square`` (spacing 1) or ``hex`` (2D only: spacing
+    :data:`HEX_SPACING`, rows :data:`HEX_ROW` apart, odd rows shifted by half a spacing; one
+    particle per l0^2 as on the square lattice)."""
+    if lattice == "hex":
+        if dim != 2:
+            raise ValueError("the hex lattice is two-dimensional")
+        m = int(math.ceil(re_over_l0 / HEX_ROW)) + 2
+        i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
+        x = (i + 0.5 * (j % 2)) * HEX_SPACING
+        p = np.stack([x.ravel(), (j * HEX_ROW).ravel()], axis=1)
+    elif lattice == "square":
+        m = max(4, int(math.ceil(re_over_l0)) + 1)
+        ax = np.arange(-m, m + 1, dtype=np.float64)
+        p = np.stack([g.ravel() for g in np.meshgrid(*([ax] * dim), indexing="ij")], axis=1)
+    else:
+        raise ValueError(f"unknown lattice {lattice!r}; valid: {', '.join(LATTICES)}")
+    r = np.sqrt(np.sum(p**2, axis=1))
+    return p[(r > 1e-12) & (r < re_over_l0)]
+
+
+def lattice_reference(re_over_l0: float, dim: int = 2, lattice: str = "square") -> dict[str, float]:
+    """Reference PND n0, Laplacian lambda/l0^2 and neighbour count N0 on the initial lattice.
+
+    Particle i sits at a node of the lattice (:func:`lattice_offsets`; the square one as in
+    MPS-Basic ``refvalues.cpp``, ``method.md`` §1).
 
     Returns:
       dict with ``n0`` = sum_j w(r_j), ``lam`` = sum_j r_j^2 w_j / sum_j w_j (in units of l0^2)
       and ``N0`` = number of j with 0 < r_j < r_e.
     """
-    m = max(4, int(math.ceil(re_over_l0)) + 1)
-    ax = np.arange(-m, m + 1, dtype=np.float64)
-    grids = np.meshgrid(*([ax] * dim), indexing="ij")
-    r = np.sqrt(sum(g**2 for g in grids)).ravel()
-    r = r[(r > 0) & (r < re_over_l0)]
+    r = np.sqrt(np.sum(lattice_offsets(re_over_l0, dim, lattice) ** 2, axis=1))
     w = re_over_l0 / r - 1.0
     return {"n0": float(w.sum()), "lam": float((r**2 * w).sum() / w.sum()), "N0": float(r.size)}
 
@@ -57,6 +82,8 @@ class StaticConfig:
       collision: apply the collision model (§2.7).
       shifting: apply particle shifting after the corrector (:mod:`jaxmps.shifting`, strength
         ``Params.shift``); the case builder sets it when ``shift > 0``.
+      lattice: the initial particle lattice the reference values n0, lambda and N0 come from
+        (``square``, or ``hex`` in 2D, :func:`lattice_offsets`); the case builder sets it.
       grad_correction: compile the corrective-matrix pressure gradient in (blend
         ``Params.grad_correction``); the case builder sets it when ``grad_correction > 0``.
       cg_tol: relative residual |b - Ax| / |b| at which CG stops.
@@ -123,6 +150,7 @@ class StaticConfig:
     solid: Any = None
     batch_axis: str | None = None
     table_rows: int | None = None
+    lattice: str = "square"
 
     @property
     def rows(self) -> int:
@@ -161,8 +189,8 @@ class StaticConfig:
         at the two cutoffs, 5 % over (K = 48 at the default radii gives 28)."""
         if self.near_cutoff is None:
             return self.max_neighbors
-        n_near = lattice_reference(self.near_cutoff / self.l0, self.dim)["N0"]
-        n_cut = lattice_reference(self.cutoff / self.l0, self.dim)["N0"]
+        n_near = lattice_reference(self.near_cutoff / self.l0, self.dim, self.lattice)["N0"]
+        n_cut = lattice_reference(self.cutoff / self.l0, self.dim, self.lattice)["N0"]
         w = int(4 * math.ceil(round(1.05 * self.max_neighbors * n_near / max(n_cut, 1.0), 6) / 4))
         return min(self.max_neighbors, max(w, 4))
 
@@ -191,14 +219,14 @@ class StaticConfig:
         """Columns of the packed PPE table (:func:`jaxmps.ppe.compact`): the inner-inner pairs
         within the Laplacian radius, sized with the neighbour table so that growing
         ``max_neighbors`` grows it (auto sizes: 1.2x the lattice count N0 at re_lap)."""
-        n_lap = lattice_reference(self.re_lap, self.dim)["N0"]
-        n_cut = lattice_reference(self.cutoff / self.l0, self.dim)["N0"]
+        n_lap = lattice_reference(self.re_lap, self.dim, self.lattice)["N0"]
+        n_cut = lattice_reference(self.cutoff / self.l0, self.dim, self.lattice)["N0"]
         w = int(4 * math.ceil(0.92 * self.max_neighbors * n_lap / max(n_cut, 1.0) / 4))
         return min(self.max_neighbors, max(w, 4))
 
     def reference(self, which: str) -> dict[str, float]:
         """Lattice n0 / lambda / N0 for ``which`` in {"pnd", "grad", "lap"}."""
-        return lattice_reference(getattr(self, f"re_{which}"), self.dim)
+        return lattice_reference(getattr(self, f"re_{which}"), self.dim, self.lattice)
 
     @property
     def n0_pnd(self) -> float:

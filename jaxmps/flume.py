@@ -11,6 +11,12 @@ Geometry on the square lattice of spacing l0 (conventions of :mod:`jaxmps.bounda
 - water: every lattice node with 0 < x < L, above the bed and at most h high. h is rounded to a
   whole number of spacings (the water column of n nodes is n l0 deep), and the paddle law uses
   that depth.
+- ``lattice="hex"`` (flat bed only): fluid, floor, paddle and end wall are one hexagonal lattice
+  of the same number density (:func:`jaxmps.boundaries.hex_nodes`, rows 0.9306 l0 apart), cut at
+  the same wall faces (x = l0/2 for the paddle, L - l0/2, z = l0/2); the depth is rounded to whole
+  rows. On the square lattice, still water under gravity is linearly unstable: with the p-hat
+  gradient its rows slide against each other (``benchmarks/README.md``, *Its linear stability*);
+  the hex lattice has no such mode in the bulk.
 
 Probes: ``paddle_x`` (paddle displacement, m), ``gauge_WH`` (eta at x = 2.0 m from the paddle's rest
 position) and ``gauge_1 ..`` at the ``gauges`` positions (:class:`~jaxmps.probes.WaveGauge`: the
@@ -25,6 +31,7 @@ import math
 import numpy as np
 
 from . import boundaries
+from .config import HEX_ROW, HEX_SPACING, LATTICES
 from .cases import CaseSpec, Geometry, _layers
 from .probes import ModalAmplitude, PaddleDisplacement, VolumeGauge, WaveGauge, gauge_window
 from .state import Kind
@@ -68,6 +75,9 @@ KEYS: dict[str, Key] = {
     "wall_height": Key(None, lo=0.0, hi=100.0, open_lo=True, units="m",
                        description="height of paddle and end wall (default 2 h)"),
     "bottom": Key("flat", type="str", choices=("flat", "reef"), description="flat bed or a reef"),
+    "lattice": Key("square", type="str", choices=LATTICES,
+                   description="initial particle lattice: square, or hex (flat bed only; rows "
+                               "0.93 dx apart, so the depth is rounded to whole hex rows)"),
     "reef_toe": Key(3.0, lo=0.0, hi=1000.0, units="m", description="reef: toe of the slope"),
     "reef_slope": Key(0.2, lo=0.0, hi=100.0, open_lo=True, description="reef: slope dz/dx (0.2 = 1:5)"),
     "reef_rise": Key(0.10, lo=0.0, hi=100.0, open_lo=True, units="m", description="reef: height of the reef flat"),
@@ -111,10 +121,13 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
     l0, L = s["dx"], s["flume_length"]
     nw, nd = _layers(s)
     layers = nw + nd
-    n_h = boundaries.nodes(s["h"], l0)
-    if n_h < 2:
-        raise ConfigError(f"dx={l0:g} m is too coarse for the depth h={s['h']:g} m (needs >= 2 layers)")
-    h = n_h * l0  # depth actually built (whole spacings)
+    if s["lattice"] == "hex":
+        h = _hex_rows(s["h"], l0) * HEX_ROW * l0  # depth actually built (whole hex rows)
+    else:
+        n_h = boundaries.nodes(s["h"], l0)
+        if n_h < 2:
+            raise ConfigError(f"dx={l0:g} m is too coarse for the depth h={s['h']:g} m (needs >= 2 layers)")
+        h = n_h * l0  # depth actually built (whole spacings)
     H = s["H"]
     wall_h = s["wall_height"] or 2.0 * h
     if wall_h < h + 2 * l0:
@@ -135,6 +148,12 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
             f"the paddle stroke {stroke:.4g} m drives the paddle through the water of a "
             f"{L:g} m flume (it may travel at most half the flume, and the displaced water must "
             f"stay below the {wall_h:g} m walls); use a smaller A (or H), or a longer flume")
+
+    if s["lattice"] == "hex":
+        if s["bottom"] != "flat" or exclude is not None:
+            raise ConfigError("lattice='hex' builds flat flumes only: use lattice='square' for a "
+                              "reef or a structure")
+        return _hex_solitary_wave(s, l0, L, h, wall_h, nw, nd, H, A, t0, law)
 
     # fixed walls: floor / reef and end wall as one solid region
     if s["bottom"] == "reef":
@@ -163,21 +182,28 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
         keep = ~exclude(walls[:, 0], walls[:, 1])
         walls, wkinds = walls[keep], wkinds[keep]
     # slot order: fluid, paddle (one contiguous moving block), fixed walls
+    return _flume_geometry(s, fluid, paddle, pkinds, walls, wkinds, h, h, l0, L, wall_h, x_lo,
+                           layers, H, A, t0, law)
+
+
+def _flume_geometry(s, fluid, paddle, pkinds, walls, wkinds, still_level, h, l0, L, wall_h,
+                    x_lo, layers, H, A, t0, law) -> Geometry:
+    """Slots, probes, domain and info of a flume (either lattice) from its particles."""
     pos = np.concatenate([fluid, paddle, walls])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), pkinds, wkinds])
     start, stop = len(fluid), len(fluid) + len(paddle)
     motion = PistonMotion(get_law(law), start, stop)
 
-    probes = [PaddleDisplacement("paddle_x", start, 0.0, description=(
-        f"paddle displacement from its rest face x = 0 (wall particle #{start}), {law} law"))]
+    probes = [PaddleDisplacement("paddle_x", start, float(paddle[0, 0]), description=(
+        f"paddle displacement from its rest position (wall particle #{start}), {law} law"))]
     rule = (f"eta = highest fluid particle with >= {WaveGauge.min_neighbors} fluid neighbours "
-            f"within |x - x_g| <= dx, minus the still level z = {h:.4f} m")
+            f"within |x - x_g| <= dx, minus the still level z = {still_level:.4f} m")
     b = VOLUME_GAUGE_SIGMA * l0
     vrule = (f"eta = l0^2 sum K(x_i - x_g) over fluid particles (Gaussian window, sigma {b:g} m), "
              f"minus the same sum at rest: the water volume over the gauge")
     for name, vname, xg in [("gauge_WH", "volume_WH", GAUGE_WH)] + [
             (f"gauge_{n}", f"volume_{n}", float(x)) for n, x in enumerate(s["gauges"], 1)]:
-        probes.append(WaveGauge(name, xg, h, l0, description=f"x = {xg:g} m: {rule}"))
+        probes.append(WaveGauge(name, xg, still_level, l0, description=f"x = {xg:g} m: {rule}"))
         ref = l0 * l0 * float(np.sum(gauge_window(fluid[:, 0], xg, b)))
         probes.append(VolumeGauge(vname, xg, b, l0 * l0, ref, description=f"x = {xg:g} m: {vrule}"))
 
@@ -188,10 +214,48 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
     u_max = max(peak_speed(law, H, h, A, t0), c * H / (h + H))
     params = {"paddle_H": H, "paddle_h": h, "paddle_A": A, "paddle_t0": t0}
     info = {"depth_built": h, "wave_k": k, "celerity": c, "goring_stroke": S,
-            "goring_duration": T, "paddle_slots": [start, stop], "stroke_A": A, "stroke_t0": t0}
+            "goring_duration": T, "paddle_slots": [start, stop], "stroke_A": A, "stroke_t0": t0,
+            "lattice": s["lattice"]}
     # speed scale: twice the fastest of paddle and crest particle speed (splash margin)
     return Geometry(pos, kind, tuple(probes), lo, hi, 2.0 * u_max, info,
-                    motions=(motion,), params=params)
+                    motions=(motion,), params=params, lattice=s["lattice"])
+
+
+def _hex_rows(h: float, l0: float) -> int:
+    """Hex rows of a water column of depth h (m): the nearest whole number, at least 2."""
+    n = int(round(h / (HEX_ROW * l0)))
+    if n < 2:
+        raise ConfigError(f"dx={l0:g} m is too coarse for the depth h={h:g} m (needs >= 2 rows)")
+    return n
+
+
+def _hex_solitary_wave(s, l0, L, h, wall_h, nw, nd, H, A, t0, law) -> Geometry:
+    """The flat flume on the hexagonal lattice (see the module docstring); ``h`` (m), the depth
+    built: whole rows from the floor face z = l0/2 to the top row's upper half-spacing."""
+    layers = nw + nd
+    a, dz = HEX_SPACING * l0, HEX_ROW * l0
+    n_rows = _hex_rows(s["h"], l0)
+    xp, xe, zf = 0.5 * l0, L - 0.5 * l0, 0.5 * l0  # paddle, end-wall and floor faces
+    x0, z0 = xp + 0.5 * a, zf + 0.5 * dz  # first fluid row: half a spacing off the faces
+    x_lo = -(2 * layers) * l0
+    pos, row = boundaries.hex_nodes((x_lo, L + layers * l0), (zf - layers * l0, wall_h), l0, x0, z0)
+    x, z = pos[:, 0], pos[:, 1]
+    margin = 0.25 * a  # a node nearer a face than this is wall, so no gap opens there
+    wet = row >= 0
+    fluid_m = wet & (row < n_rows) & (x > xp + margin) & (x < xe - margin)
+    paddle_m = wet & (x <= xp + margin)
+    fixed_m = ~wet | (x >= xe - margin)
+    pk = boundaries.hex_kinds(np.maximum(xp - x, 0.0), l0, nw, nd)
+    fk = boundaries.hex_kinds(np.maximum(np.maximum(zf - z, x - xe), 0.0), l0, nw, nd)
+    paddle_m &= pk >= 0
+    fixed_m &= (fk >= 0) & ~paddle_m
+    walls, wkinds = boundaries.walls_first(pos[fixed_m], fk[fixed_m])
+    # the paddle block front first (its first slot, a wetted-face node, is the probe's particle)
+    paddle = pos[paddle_m]
+    order = np.lexsort((paddle[:, 1], -paddle[:, 0]))
+    still_level = z0 + (n_rows - 1) * dz
+    return _flume_geometry(s, pos[fluid_m], paddle[order], pk[paddle_m][order], walls, wkinds,
+                           still_level, h, l0, L, wall_h, x_lo, layers, H, A, t0, law)
 
 
 def standing_wave_frequency(k: float, h: float, g: float = G) -> float:
@@ -207,6 +271,9 @@ STANDING_KEYS: dict[str, Key] = {
              description="initial amplitude of the mode-1 surface h + a cos(pi x / L) (0: still water)"),
     "wall_height": Key(None, lo=0.0, hi=100.0, open_lo=True, units="m",
                        description="side-wall height (default 2 h)"),
+    "lattice": Key("square", type="str", choices=LATTICES,
+                   description="initial particle lattice: square, or hex (rows 0.93 dx apart, "
+                               "so the depth is rounded to whole hex rows)"),
 }
 
 
@@ -236,20 +303,26 @@ def build_standing_wave(s) -> Geometry:
     if wall_h < h + a + 2 * l0:
         raise ConfigError(f"wall_height={wall_h:g} m must exceed h + a by 2 dx")
     k, x0 = math.pi / L, 0.5 * l0
-    wall, kinds = boundaries.open_tank(nx * l0, wall_h, l0, nw, nd)
-    i, j = np.meshgrid(np.arange(1, nx), np.arange(1, boundaries.nodes(h + a, l0) + 2), indexing="ij")
-    fx, fz = i.ravel() * l0, j.ravel() * l0
+    if s["lattice"] == "hex":
+        pos, kind, fx, fz, h, top = _hex_tank(nx * l0, wall_h, h + a, l0, nw, nd, s["h"])
+    else:
+        wall, kinds = boundaries.open_tank(nx * l0, wall_h, l0, nw, nd)
+        i, j = np.meshgrid(np.arange(1, nx), np.arange(1, boundaries.nodes(h + a, l0) + 2), indexing="ij")
+        fx, fz = i.ravel() * l0, j.ravel() * l0
+        pos = np.concatenate([np.stack([fx, fz], 1), wall])
+        kind = np.concatenate([np.full(len(fx), Kind.FLUID, np.int8), kinds])
+        top = h  # z of the top node row at rest
     # each column to the node nearest h + eta(x): the staircase's mode-1 content is ~a
-    keep = fz <= h + a * np.cos(k * (fx - x0)) + 0.5 * l0
-    fluid = np.stack([fx[keep], fz[keep]], 1)
-    pos = np.concatenate([fluid, wall])
-    kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), kinds])
+    keep = np.ones(len(pos), bool)
+    keep[:len(fx)] = fz <= top + a * np.cos(k * (fx - x0)) + 0.5 * (l0 if s["lattice"] == "square" else HEX_ROW * l0)
+    pos, kind = pos[keep], kind[keep]
+    fluid = pos[kind == Kind.FLUID]
 
     def mode_sum(x):  # the probe's sum, (2/L) l0^2 sum cos(k (x - x0)), on the host
         return (2.0 / L) * l0 * l0 * float(np.sum(np.cos(k * (x - x0))))
 
     # reference: the still lattice (every node up to h), so a flat surface reads ~0
-    ref = mode_sum(fx[fz <= h + 1e-9 * l0])
+    ref = mode_sum(fx[fz <= top + 1e-9 * l0])
     a0 = mode_sum(fluid[:, 0]) - ref
     if a > 0 and abs(a0 - a) > 0.5 * a:
         raise ConfigError(f"a={a:g} m is not resolved at dx={l0:g} m: the lattice staircase of the "
@@ -262,8 +335,39 @@ def build_standing_wave(s) -> Geometry:
     pad = (nw + nd + 1) * l0
     lo, hi = (-pad, -pad), (nx * l0 + pad, wall_h + s["domain_margin"])
     info = {"depth_built": h, "length": L, "wave_k": k, "omega": omega,
-            "period": 2.0 * math.pi / omega, "a_built": a0}
-    return Geometry(pos, kind, probes, lo, hi, 2.0 * a * omega / math.tanh(k * h) + 0.1, info)
+            "period": 2.0 * math.pi / omega, "a_built": a0, "lattice": s["lattice"]}
+    return Geometry(pos, kind, probes, lo, hi, 2.0 * a * omega / math.tanh(k * h) + 0.1, info,
+                    lattice=s["lattice"])
+
+
+def _hex_tank(W: float, wall_h: float, z_fill: float, l0: float, nw: int, nd: int, h_key: float):
+    """An open tank (first wall layers on x = 0, x = W, z = 0; faces half a spacing inside) on
+    the hexagonal lattice, its fluid nodes filled to ``z_fill`` plus a row (the caller trims them).
+
+    Returns:
+      (positions (n, 2) m, kinds (n,): fluid nodes first, then walls, then dummies; fx, fz (m) of
+      the fluid nodes; the depth built (whole rows of a still column of depth ``h_key``, m); the z
+      of its top row, m).
+    """
+    layers = nw + nd
+    a, dz = HEX_SPACING * l0, HEX_ROW * l0
+    n_rows = _hex_rows(h_key, l0)
+    xl, xr, zf = 0.5 * l0, W - 0.5 * l0, 0.5 * l0
+    x0, z0 = xl + 0.5 * a, zf + 0.5 * dz
+    pos, row = boundaries.hex_nodes((xl - layers * l0, xr + layers * l0), (zf - layers * l0, wall_h),
+                                    l0, x0, z0)
+    x, z = pos[:, 0], pos[:, 1]
+    margin = 0.25 * a
+    inside = (row >= 0) & (x > xl + margin) & (x < xr - margin)
+    fluid_m = inside & (z <= z_fill + dz)
+    kinds = boundaries.hex_kinds(np.maximum.reduce([xl - x, x - xr, zf - z, np.zeros_like(x)]),
+                                 l0, nw, nd)
+    solid_m = ~inside & (kinds >= 0)
+    walls, wkinds = boundaries.walls_first(pos[solid_m], kinds[solid_m])
+    fluid = pos[fluid_m]
+    out = np.concatenate([fluid, walls])
+    kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), wkinds])
+    return out, kind, fluid[:, 0], fluid[:, 1], n_rows * dz, z0 + (n_rows - 1) * dz
 
 
 CASES: dict[str, CaseSpec] = {

@@ -91,6 +91,17 @@ def test_growth_rate_falls_with_gravity(tank, rows_mode):
     assert 0.1 < mode["rate"] / rows_mode["rate"] < 0.7
 
 
+def test_hex_lattice_has_no_bulk_mode(rows_mode):
+    """The same tank on the hex lattice (``lattice='hex'``): under the p-hat gradient's one-body
+    repulsion a square lattice buckles into sliding rows, a hexagonal one does not. With IP2 and
+    the corrected gradient its leading mode grows at 0.9 /s here (1.5 /s at dx 0.01), against
+    16-18 /s for the square lattice (benchmarks/README.md)."""
+    case = jaxmps.make_case("standing_wave", **{**KEYS, "model": "ip2", "lattice": "hex"})
+    assert case.cfg.lattice == "hex"
+    mode = stability.leading_mode(case, stability.settle(case, 1000.0, 0.5), n_iter=500)
+    assert mode["rate"] < 0.15 * rows_mode["rate"]
+
+
 def test_settle_refuses_a_paddle_case():
     case = jaxmps.make_case("solitary_wave", dx=0.04, dtype=jnp.float64)
     with pytest.raises(jaxmps.ConfigError, match="moves walls"):

@@ -242,6 +242,77 @@ def test_no_particle_leaks_through_the_reef():
     assert e.max() > 0.03  # the wave did run up onto the reef flat (x = 1.0 m)
 
 
+def test_hex_lattice_reference_values():
+    """The hex lattice of one particle per l0^2: nearest spacing a = sqrt(2/sqrt 3) l0, rows
+    sqrt(3)/2 a apart (area per node a * row = l0^2). At r_e = 2.1 l0 its PND sums the six
+    neighbours at a and the six at sqrt(3) a (the next shell, 2a = 2.149 l0, is outside)."""
+    from jaxmps.config import HEX_ROW, HEX_SPACING, lattice_offsets, lattice_reference
+
+    a = HEX_SPACING
+    assert a * HEX_ROW == pytest.approx(1.0, rel=1e-14)
+    ref = lattice_reference(2.1, lattice="hex")
+    assert ref["N0"] == 12
+    assert ref["n0"] == pytest.approx(6 * (2.1 / a - 1) + 6 * (2.1 / (np.sqrt(3) * a) - 1), rel=1e-12)
+    off = lattice_offsets(3.1, lattice="hex")
+    r = np.hypot(off[:, 0], off[:, 1])
+    assert np.allclose(np.sort(r)[:6], a) and np.sum(np.isclose(r, a)) == 6  # six nearest
+    assert np.allclose(np.sum(off, axis=0), 0.0, atol=1e-12)  # a symmetric neighbourhood
+    assert lattice_reference(2.1)["n0"] == pytest.approx(6.5396969619670, rel=1e-12)  # square unchanged
+    with pytest.raises(ValueError, match="two-dimensional"):
+        lattice_offsets(2.1, dim=3, lattice="hex")
+
+
+def _pnd_all(pos, l0, re=2.1):
+    """(N,) PND of every particle over all particles at radius re l0 (brute force)."""
+    d = np.sqrt(np.sum((pos[:, None, :] - pos[None, :, :]) ** 2, axis=-1))
+    w = np.where((d > 1e-12) & (d < re * l0), re * l0 / np.maximum(d, 1e-30) - 1.0, 0.0)
+    return w.sum(axis=1)
+
+
+@pytest.mark.parametrize("name, keys", [
+    ("solitary_wave", dict(flume_length=2.5, gauges=(1.5,))),
+    ("standing_wave", dict(a=0.0)),
+])
+def test_hex_flume_and_tank_give_every_inner_particle_the_full_neighbourhood(name, keys):
+    """``lattice='hex'``: fluid, floor, paddle and end wall (or side walls) are one hex lattice,
+    cut at the square cases' wall faces. Every fluid particle below the top two rows then has
+    exactly the lattice PND n0 (no gap at a wall, no overlap at a corner or under the paddle),
+    no two particles are closer than the hex spacing, the depth is whole rows, and the water
+    holds one particle per l0^2 of its area."""
+    from jaxmps.config import HEX_ROW, HEX_SPACING
+
+    l0 = 0.02
+    case = jaxmps.make_case(name, dx=l0, lattice="hex", **keys)
+    assert case.cfg.lattice == "hex"
+    pos, kind = np.asarray(case.state.position), np.asarray(case.state.kind)
+    fluid = kind == Kind.FLUID
+    n = _pnd_all(pos, l0)[fluid] / case.cfg.n0_pnd
+    z = pos[fluid, 1]
+    inner = z < z.max() - 1.5 * HEX_ROW * l0
+    assert np.max(np.abs(n[inner] - 1.0)) < 1e-12
+    d = np.sqrt(np.sum((pos[:, None] - pos[None]) ** 2, axis=-1)) + np.eye(len(pos))
+    assert d.min() == pytest.approx(HEX_SPACING * l0, rel=1e-9)
+    depth = case.settings["depth_built"]
+    assert depth / (HEX_ROW * l0) == pytest.approx(round(depth / (HEX_ROW * l0)), abs=1e-9)
+    assert abs(depth - 0.2) <= 0.5 * HEX_ROW * l0
+    # water volume between the wall faces, to one node per row (a row ends where its next node
+    # would come within a quarter spacing of a wall face)
+    span = keys["flume_length"] - l0 if name == "solitary_wave" else case.settings["length"]
+    rows = round(depth / (HEX_ROW * l0))
+    assert fluid.sum() * l0**2 == pytest.approx(depth * span, abs=rows * l0**2)
+    if name == "solitary_wave":  # the paddle: one contiguous block of walls and dummies
+        a, b = case.settings["paddle_slots"]
+        assert set(np.unique(kind[a:b])) == {Kind.WALL, Kind.DUMMY}
+        assert pos[a:b, 0].max() <= 0.5 * l0 + 0.25 * HEX_SPACING * l0 + 1e-12
+
+
+def test_hex_lattice_is_for_flat_flumes_only():
+    with pytest.raises(ConfigError, match="flat flumes only"):
+        jaxmps.make_case("solitary_wave", dx=0.04, lattice="hex", bottom="reef")
+    with pytest.raises(ConfigError, match="lattice"):
+        jaxmps.make_case("solitary_wave", dx=0.04, lattice="triangle")
+
+
 @pytest.mark.parametrize("overrides, match", [
     ({"H": 0.16}, "breaking"),
     ({"H": 0.2}, "breaking"),

@@ -122,7 +122,8 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
     nw, nd = _layers(s)
     layers = nw + nd
     if s["lattice"] == "hex":
-        h = _hex_rows(s["h"], l0) * HEX_ROW * l0  # depth actually built (whole hex rows)
+        n_rows = _hex_rows(s["h"], l0)
+        h = n_rows * HEX_ROW * l0  # depth actually built (whole hex rows)
     else:
         n_h = boundaries.nodes(s["h"], l0)
         if n_h < 2:
@@ -153,7 +154,7 @@ def build_solitary_wave(s, exclude=None) -> Geometry:
         if s["bottom"] != "flat" or exclude is not None:
             raise ConfigError("lattice='hex' builds flat flumes only: use lattice='square' for a "
                               "reef or a structure")
-        return _hex_solitary_wave(s, l0, L, h, wall_h, nw, nd, H, A, t0, law)
+        return _hex_solitary_wave(s, l0, L, n_rows, wall_h, nw, nd, H, A, t0, law)
 
     # fixed walls: floor / reef and end wall as one solid region
     if s["bottom"] == "reef":
@@ -221,6 +222,11 @@ def _flume_geometry(s, fluid, paddle, pkinds, walls, wkinds, still_level, h, l0,
                     motions=(motion,), params=params, lattice=s["lattice"])
 
 
+#: a hex node nearer a wall face than this fraction of the hex spacing is wall, not fluid, so
+#: no gap opens between the water and the wall where a row ends
+HEX_FACE_MARGIN = 0.25
+
+
 def _hex_rows(h: float, l0: float) -> int:
     """Hex rows of a water column of depth h (m): the nearest whole number, at least 2."""
     n = int(round(h / (HEX_ROW * l0)))
@@ -229,18 +235,27 @@ def _hex_rows(h: float, l0: float) -> int:
     return n
 
 
-def _hex_solitary_wave(s, l0, L, h, wall_h, nw, nd, H, A, t0, law) -> Geometry:
-    """The flat flume on the hexagonal lattice (see the module docstring); ``h`` (m), the depth
-    built: whole rows from the floor face z = l0/2 to the top row's upper half-spacing."""
-    layers = nw + nd
+def _hex_grid(x_face: float, z_face: float, x_range: tuple[float, float], z_top: float,
+              l0: float, layers: int) -> tuple[np.ndarray, np.ndarray]:
+    """Hex nodes (:func:`jaxmps.boundaries.hex_nodes`) whose row 0 lies half a row above the floor
+    face z_face and whose even rows start half a spacing right of the face x_face, from ``layers``
+    l0 below the floor face up to z_top (m). Returns (positions (n, 2) m, row index (n,))."""
     a, dz = HEX_SPACING * l0, HEX_ROW * l0
-    n_rows = _hex_rows(s["h"], l0)
+    return boundaries.hex_nodes(x_range, (z_face - layers * l0, z_top), l0,
+                                x_face + 0.5 * a, z_face + 0.5 * dz)
+
+
+def _hex_solitary_wave(s, l0, L, n_rows, wall_h, nw, nd, H, A, t0, law) -> Geometry:
+    """The flat flume on the hexagonal lattice (see the module docstring), ``n_rows`` of water:
+    the depth built is n_rows HEX_ROW l0, from the floor face z = l0/2 to the top row's upper
+    half-spacing."""
+    layers = nw + nd
+    dz = HEX_ROW * l0
     xp, xe, zf = 0.5 * l0, L - 0.5 * l0, 0.5 * l0  # paddle, end-wall and floor faces
-    x0, z0 = xp + 0.5 * a, zf + 0.5 * dz  # first fluid row: half a spacing off the faces
     x_lo = -(2 * layers) * l0
-    pos, row = boundaries.hex_nodes((x_lo, L + layers * l0), (zf - layers * l0, wall_h), l0, x0, z0)
+    pos, row = _hex_grid(xp, zf, (x_lo, L + layers * l0), wall_h, l0, layers)
     x, z = pos[:, 0], pos[:, 1]
-    margin = 0.25 * a  # a node nearer a face than this is wall, so no gap opens there
+    margin = HEX_FACE_MARGIN * (HEX_SPACING * l0)
     wet = row >= 0
     fluid_m = wet & (row < n_rows) & (x > xp + margin) & (x < xe - margin)
     paddle_m = wet & (x <= xp + margin)
@@ -253,9 +268,10 @@ def _hex_solitary_wave(s, l0, L, h, wall_h, nw, nd, H, A, t0, law) -> Geometry:
     # the paddle block front first (its first slot, a wetted-face node, is the probe's particle)
     paddle = pos[paddle_m]
     order = np.lexsort((paddle[:, 1], -paddle[:, 0]))
-    still_level = z0 + (n_rows - 1) * dz
+    still_level = zf + 0.5 * dz + (n_rows - 1) * dz  # the top row's z
     return _flume_geometry(s, pos[fluid_m], paddle[order], pk[paddle_m][order], walls, wkinds,
-                           still_level, h, l0, L, wall_h, x_lo, layers, H, A, t0, law)
+                           still_level, n_rows * HEX_ROW * l0, l0, L, wall_h, x_lo, layers, H, A, t0,
+                           law)
 
 
 def standing_wave_frequency(k: float, h: float, g: float = G) -> float:
@@ -305,16 +321,17 @@ def build_standing_wave(s) -> Geometry:
     k, x0 = math.pi / L, 0.5 * l0
     if s["lattice"] == "hex":
         pos, kind, fx, fz, h, top = _hex_tank(nx * l0, wall_h, h + a, l0, nw, nd, s["h"])
+        row_dz = HEX_ROW * l0
     else:
         wall, kinds = boundaries.open_tank(nx * l0, wall_h, l0, nw, nd)
         i, j = np.meshgrid(np.arange(1, nx), np.arange(1, boundaries.nodes(h + a, l0) + 2), indexing="ij")
         fx, fz = i.ravel() * l0, j.ravel() * l0
         pos = np.concatenate([np.stack([fx, fz], 1), wall])
         kind = np.concatenate([np.full(len(fx), Kind.FLUID, np.int8), kinds])
-        top = h  # z of the top node row at rest
+        top, row_dz = h, l0  # z of the top node row at rest, the rows' spacing
     # each column to the node nearest h + eta(x): the staircase's mode-1 content is ~a
     keep = np.ones(len(pos), bool)
-    keep[:len(fx)] = fz <= top + a * np.cos(k * (fx - x0)) + 0.5 * (l0 if s["lattice"] == "square" else HEX_ROW * l0)
+    keep[:len(fx)] = fz <= top + a * np.cos(k * (fx - x0)) + 0.5 * row_dz
     pos, kind = pos[keep], kind[keep]
     fluid = pos[kind == Kind.FLUID]
 
@@ -350,14 +367,12 @@ def _hex_tank(W: float, wall_h: float, z_fill: float, l0: float, nw: int, nd: in
       of its top row, m).
     """
     layers = nw + nd
-    a, dz = HEX_SPACING * l0, HEX_ROW * l0
+    dz = HEX_ROW * l0
     n_rows = _hex_rows(h_key, l0)
     xl, xr, zf = 0.5 * l0, W - 0.5 * l0, 0.5 * l0
-    x0, z0 = xl + 0.5 * a, zf + 0.5 * dz
-    pos, row = boundaries.hex_nodes((xl - layers * l0, xr + layers * l0), (zf - layers * l0, wall_h),
-                                    l0, x0, z0)
+    pos, row = _hex_grid(xl, zf, (xl - layers * l0, xr + layers * l0), wall_h, l0, layers)
     x, z = pos[:, 0], pos[:, 1]
-    margin = 0.25 * a
+    margin = HEX_FACE_MARGIN * (HEX_SPACING * l0)
     inside = (row >= 0) & (x > xl + margin) & (x < xr - margin)
     fluid_m = inside & (z <= z_fill + dz)
     kinds = boundaries.hex_kinds(np.maximum.reduce([xl - x, x - xr, zf - z, np.zeros_like(x)]),
@@ -367,7 +382,7 @@ def _hex_tank(W: float, wall_h: float, z_fill: float, l0: float, nw: int, nd: in
     fluid = pos[fluid_m]
     out = np.concatenate([fluid, walls])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), wkinds])
-    return out, kind, fluid[:, 0], fluid[:, 1], n_rows * dz, z0 + (n_rows - 1) * dz
+    return out, kind, fluid[:, 0], fluid[:, 1], n_rows * dz, zf + 0.5 * dz + (n_rows - 1) * dz
 
 
 CASES: dict[str, CaseSpec] = {

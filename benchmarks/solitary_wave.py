@@ -8,7 +8,11 @@ study's Fig. 4 analogue (computed vs target crest height, BP vs IP1).
 For each model and target height H: the crest height at x = 2.0 m (gauge_WH) against H, the
 celerity between x = 2.0 and 3.0 m against sqrt(g(h + H)), the RMS of eta(t) at 2.0 m against
 H sech^2(k(x - ct - x0)) aligned by its crest, the trailing-tail amplitude, and the mass check
-(fluid particles all active, none behind the paddle or below the floor). The flume is shortened
+(fluid particles all active, none behind the paddle or below the floor). With gauges every
+``--gauge-step`` m from 1.0 m to the second gauge, also the celerity fitted to every gauge's
+arrival (with its standard error) and the ideal-fluid reference: Peregrine's Boussinesq
+equations driven by the run's own paddle record (``jaxmps.boussinesq``), whose arrivals show
+what the paddle and the estimators do without the scheme's errors. The flume is shortened
 to 4.0 m (default; the two gauges need no more, and the end-wall reflection reaches the 3 m
 gauge only after the wave has passed). Writes ``benchmarks/results/solitary_wave_<tag>.json``
 and figures to ``benchmarks/results/figures/`` (ignored by git).
@@ -56,13 +60,59 @@ def _gauge_metrics(t, a, b, x_b, H, h, flume):
     return m
 
 
-def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, extra=None):
+def _extra_gauges(x_b, step=0.5):
+    """Gauges every ``step`` m from 1.0 m to x_b, besides 2.0 m and x_b, for the multi-gauge
+    celerity (none when x_b is upstream of 2.0 m or step is 0). Each gauge pair adds a neighbour
+    search to every step: seven gauges take the 6 m flume from ~55 to ~160 ms/step here."""
+    if x_b <= 2.0 or step <= 0:
+        return ()
+    return tuple(float(x) for x in np.arange(1.0, x_b + 1e-9, step)
+                 if abs(x - 2.0) > 1e-9 and abs(x - x_b) > 1e-9)
+
+
+def _multi_gauge(run, t, xp, x_b, more, H, h, flume, dx, t_end):
+    """The celerity from every gauge (:func:`jaxmps.flume.celerity_fit`, volume and highest-
+    particle gauges) and the ideal-fluid reference driven by this run's own paddle record
+    (:func:`jaxmps.boussinesq.flume`): its celerity over the same gauges, and each MPS gauge's
+    arrival minus the reference's (ms), which separates what the paddle and the estimators do
+    from what the scheme does."""
+    from jaxmps import boussinesq
+    from jaxmps import flume as fl
+
+    if not more:
+        return {}
+    names = ["WH", "1"] + [str(i) for i in range(2, 2 + len(more))]
+    xs = np.array([2.0, x_b, *more])
+    order = np.argsort(xs)
+    xs, names = xs[order], [names[i] for i in order]
+    out = {"gauges_x": xs.tolist()}
+    for key, probe in (("", "gauge"), ("vol_", "volume")):
+        traces = [run.probes[f"{probe}_{n}"][1] for n in names]
+        out[f"{key}celerity_fit"] = fl.celerity_fit(t, traces, xs, H, h)
+    ref = boussinesq.flume(t, xp, h, flume, xs, t_end=t_end, dx=min(dx, 0.01))
+    rf = fl.celerity_fit(ref["t"], ref["eta"], xs, H, h)
+    i2, ib = int(np.argmin(np.abs(xs - 2.0))), int(np.argmin(np.abs(xs - x_b)))
+    rf["celerity_two_gauges"] = float((x_b - 2.0) / (rf["arrivals"][ib] - rf["arrivals"][i2]))
+    rf["celerity_two_gauges_error"] = rf["celerity_two_gauges"] / rf["celerity_theory"] - 1
+    rf["crest"] = [float(fl.crest(ref["t"], e, tau=None)["height"]) for e in ref["eta"]]
+    out["reference"] = rf
+    for key in ("", "vol_"):
+        arr = np.asarray(out[f"{key}celerity_fit"]["arrivals"])
+        out[f"{key}arrival_minus_reference_ms"] = (1000 * (arr - np.asarray(rf["arrivals"]))).tolist()
+        out[f"{key}celerity_fit_vs_reference"] = (out[f"{key}celerity_fit"]["celerity"]
+                                                  / rf["celerity"] - 1)
+    return out
+
+
+def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, extra=None,
+        gauge_step=0.5):
     import jaxmps
     from jaxmps import flume as fl
     from jaxmps.state import Kind
 
-    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(x_b,), paddle_law=law,
-              **(extra or {}))
+    more = _extra_gauges(x_b, gauge_step)
+    kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(x_b,) + more,
+              paddle_law=law, **(extra or {}))
     if dt:
         kw["dt"] = dt
     if A is not None:
@@ -90,6 +140,7 @@ def one(model, H, dx, dt, flume, law="goring", A=None, t0=None, h=0.2, x_b=3.0, 
     # the same from the volume gauges (water volume over the gauge, blind to surface swelling)
     m.update({f"vol_{k}": v for k, v in _gauge_metrics(t, v2, v3, x_b, H, h, flume).items()})
     m["x_b"] = x_b
+    m.update(_multi_gauge(run, t, xp, x_b, more, H, h, flume, dx, t_end))
     s = run.state
     fluid = np.asarray(s.kind) == Kind.FLUID
     x = np.asarray(s.position)
@@ -285,6 +336,9 @@ def main():
     ap.add_argument("--flume", type=float, default=4.0, help="flume length, m")
     ap.add_argument("--gauge-b", type=float, default=3.0,
                     help="second gauge for the celerity (below 2.0: upstream of gauge_WH, for short flumes)")
+    ap.add_argument("--gauge-step", type=float, default=0.5,
+                    help="extra gauges every this many m from 1.0 m to --gauge-b for the multi-gauge "
+                         "celerity and the ideal-fluid reference (0: only 2.0 m and --gauge-b)")
     ap.add_argument("--stroke", action="store_true",
                     help="the stroke law at H = 0.05: A = S with t0 = Goring's T and with the matched t0")
     ap.add_argument("--t0-scale", nargs="+", type=float, default=None, metavar="F",
@@ -359,7 +413,7 @@ def main():
                     t0s = [f * default_stroke(H, 0.2, 9.81)[1] for f in args.t0_scale]
                 for t0 in t0s:
                     results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0,
-                                       x_b=args.gauge_b, extra=extra))
+                                       x_b=args.gauge_b, extra=extra, gauge_step=args.gauge_step))
                     save()
                     r = results[-1]
                     print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
@@ -370,7 +424,8 @@ def main():
     else:
         for model in args.models:
             for H in args.heights:
-                r = one(model, H, args.dx, args.dt, args.flume, x_b=args.gauge_b, extra=extra)
+                r = one(model, H, args.dx, args.dt, args.flume, x_b=args.gauge_b, extra=extra,
+                        gauge_step=args.gauge_step)
                 results.append(r)
                 save()
                 print(f"{model} H={H} dx={args.dx}: crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) "
@@ -382,6 +437,15 @@ def main():
                       f"{100 * r['vol_celerity_error']:+.1f} % | fluid {r['fluid_start']}->{r['fluid_end_active']} "
                       f"gap {r['min_gap_to_paddle_over_dx']:.2f} dx  {r['ms_per_step']:.0f} ms/step "
                       f"{r['wall_s']:.0f} s", flush=True)
+                if "reference" in r:
+                    print(f"  celerity over the {len(r['gauges_x'])} gauges {r['gauges_x'][0]:g}-"
+                          f"{r['gauges_x'][-1]:g} m: volume {100 * r['vol_celerity_fit']['celerity_error']:+.1f}"
+                          f" +- {100 * r['vol_celerity_fit']['celerity_se'] / r['celerity_theory']:.1f} %, "
+                          f"highest particle {100 * r['celerity_fit']['celerity_error']:+.1f} %; the "
+                          f"ideal-fluid reference {100 * r['reference']['celerity_error']:+.1f} % "
+                          f"(two gauges {100 * r['reference']['celerity_two_gauges_error']:+.1f} %); "
+                          f"volume arrival - reference (ms): "
+                          + " ".join(f"{v:+.0f}" for v in r["vol_arrival_minus_reference_ms"]), flush=True)
     print("wrote", save())
     for p in _figures(results, tag):
         print("figure", p)

@@ -16,6 +16,7 @@ Writes ``benchmarks/results/standing_wave_<tag>.json``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import sys
@@ -25,19 +26,34 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
 from jaxmps import flume  # noqa: E402
+from jaxmps.state import Kind  # noqa: E402
 
 from _util import commit, parse_variant, write_json  # noqa: E402  (the script's own folder is on sys.path)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def run_variant(spec: str, dx: float, dt: float, periods: float, a: float) -> dict:
+def run_variant(spec: str, dx: float, dt: float, periods: float, a: float,
+                start: str = "rest") -> dict:
+    """``start="rest"``: released from rest with the displaced (staircase) surface, a(t) =
+    a cos(omega t). ``"velocity"``: the flat, unstrained lattice with the linear standing wave's
+    velocity field at its zero crossing (:func:`jaxmps.flume.standing_wave_velocity`),
+    a(t) = a sin(omega t): no staircase surface, and the lattice's rest state is the wave's mean."""
     model, kw = parse_variant(spec)
-    case = jaxmps.make_case("standing_wave", model=model, dx=dx, dt=dt, a=a, **kw)
+    case = jaxmps.make_case("standing_wave", model=model, dx=dx, dt=dt,
+                            a=a if start == "rest" else 0.0, **kw)
+    if start == "velocity":
+        st, l0 = case.settings, case.cfg.l0
+        fluid = np.asarray(case.state.kind) == Kind.FLUID
+        v = flume.standing_wave_velocity(np.asarray(case.state.position), a, st["wave_k"],
+                                         st["depth_built"], x0=0.5 * l0, z_bed=0.5 * l0)
+        v = np.where(fluid[:, None], v, 0.0).astype(np.asarray(case.state.velocity).dtype)
+        case = dataclasses.replace(case, state=dataclasses.replace(case.state, velocity=jnp.asarray(v)))
     T = case.settings["period"]
     t0 = time.perf_counter()
     failed = None
@@ -49,18 +65,23 @@ def run_variant(spec: str, dx: float, dt: float, periods: float, a: float) -> di
     t, m = run.probes["mode"]
     t = np.concatenate([[0.0], t])
     m = np.concatenate([[case.settings["a_built"]], m])
-    res = flume.standing_wave_metrics(t, m, T)
-    return {"variant": spec, "model": model, "keys": kw, "period_theory": T,
+    res = flume.standing_wave_metrics(t, m, T) if start == "rest" else {
+        "a0": a, **{k: float("nan") for k in ("first_zero", "period_ratio", "trough", "peak",
+                                              "decay_per_period")}}
+    fit = flume.damped_mode_fit(t, m, 2 * np.pi / T)
+    return {"variant": spec, "model": model, "keys": kw, "period_theory": T, "start": start,
+            "omega_fit_ratio": fit["omega_ratio"], "decay_rate_fit": fit["decay_rate"], "fit": fit,
             "n_particles": case.n_particles, "wall_s": wall, "failed": failed, **res,
             "t": t[:: max(1, len(t) // 400)].tolist(), "a": m[:: max(1, len(t) // 400)].tolist()}
 
 
 def markdown(rows) -> str:
-    out = ["| variant | first zero / (T/4) | period / T | trough (-1) | peak (+1) | note |",
-           "|---|---|---|---|---|---|"]
+    out = ["| variant | first zero / (T/4) | period / T | trough (-1) | peak (+1) | fitted omega / theory "
+           "| fitted decay (1/s) | note |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['variant']} | {r['first_zero']:.3f} | {r['period_ratio']:.3f} | "
-                   f"{r['trough']:.3f} | {r['peak']:.3f} | {r['failed'] or ''} |")
+                   f"{r['trough']:.3f} | {r['peak']:.3f} | {r['omega_fit_ratio']:.4f} | "
+                   f"{r['decay_rate_fit']:.3f} | {r['failed'] or ''} |")
     return "\n".join(out)
 
 
@@ -71,18 +92,23 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--a", type=float, default=0.01, help="initial amplitude, m")
     ap.add_argument("--periods", type=float, default=1.3)
+    ap.add_argument("--start", choices=("rest", "velocity"), default="rest",
+                    help="rest: displaced surface released from rest; velocity: flat lattice with "
+                         "the linear wave's velocity field (the frequency without a strained start)")
     ap.add_argument("--tag", default="latest")
     ap.add_argument("--plot", action="store_true", help="write standing_wave_<tag>.png")
     a = ap.parse_args(argv)
     rows = []
     for spec in a.variants:
-        r = run_variant(spec, a.dx, a.dt, a.periods, a.a)
-        print(f"{spec}: trough {r['trough']:.3f}, peak {r['peak']:.3f}, period {r['period_ratio']:.3f} "
+        r = run_variant(spec, a.dx, a.dt, a.periods, a.a, a.start)
+        print(f"{spec}: trough {r['trough']:.3f}, peak {r['peak']:.3f}, period {r['period_ratio']:.3f}, "
+              f"fitted omega / theory {r['omega_fit_ratio']:.4f} "
               f"({r['wall_s']:.0f} s){' FAILED: ' + r['failed'] if r['failed'] else ''}", flush=True)
         rows.append(r)
     print(markdown(rows))
     out = os.path.join(HERE, "results", f"standing_wave_{a.tag}.json")
-    write_json(out, {"dx": a.dx, "dt": a.dt, "a": a.a, "periods": a.periods, "commit": commit(),
+    write_json(out, {"dx": a.dx, "dt": a.dt, "a": a.a, "periods": a.periods, "start": a.start,
+                     "commit": commit(),
                      "jax": jax.__version__, "device": str(jax.devices()[0]),
                      "platform": platform.platform(), "dtype": "float64", "rows": rows})
     if a.plot:

@@ -564,6 +564,37 @@ def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,
             "celerity_error": cel / c - 1}
 
 
+def celerity_fit(t: np.ndarray, traces, xs, H: float, h: float, g: float = G) -> dict:
+    """Celerity from the arrival times at several gauges: least squares of t_i = t_0 + x_i / c.
+
+    Two gauges give (x_b - x_a) / (t_b - t_a), and each arrival carries the gauge's own error (a
+    particle gauge reads the pulse through the particles that cross its column: ~10 ms at
+    dx 0.01, ~1.5 % of the 0.02 m wave's 1.36 s over 2 m). Every gauge between them votes here,
+    and the residuals give the fit's own standard error.
+
+    Args:
+      t: (T,) s, uniform; traces: (G, T) eta at the gauges, m; xs: (G,) their positions, m
+        (G >= 3 for an error estimate); H, h: target height and depth, m (for the matched
+        filter's time scale 1/(kc), :func:`crest`).
+
+    Returns:
+      dict with ``celerity`` (m/s), ``celerity_se`` (its standard error, m/s; nan for two
+      gauges), ``celerity_theory`` sqrt(g(h + H)), ``celerity_error`` (relative),
+      ``arrivals`` (G,) s and ``residuals_ms`` (G,) of the fit, ms.
+    """
+    k, c, _, _ = solitary_constants(H, h, g)
+    xs = np.asarray(xs, float)
+    ta = np.array([crest(t, np.asarray(e), tau=1.0 / (k * c))["time_mf"] for e in traces])
+    slope, t0 = np.polyfit(xs, ta, 1)
+    res = ta - (t0 + slope * xs)
+    n = len(xs)
+    se = (np.sqrt(np.sum(res**2) / (n - 2) / np.sum((xs - xs.mean())**2)) / slope**2
+          if n > 2 else float("nan"))
+    return {"celerity": float(1.0 / slope), "celerity_se": float(se), "celerity_theory": c,
+            "celerity_error": float(1.0 / slope / c - 1.0), "arrivals": ta.tolist(),
+            "residuals_ms": (1000.0 * res).tolist()}
+
+
 def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = G,
                t_from: float = 0.0, every: float = 0.0) -> dict[str, float]:
     """What a gauge's own still-water noise does to the crest and fitted readings of a wave of
@@ -637,3 +668,54 @@ def standing_wave_metrics(t: np.ndarray, a: np.ndarray, period: float) -> dict[s
             "first_zero": zeros[0] / (0.25 * period) if zeros else float("nan"),
             "period_ratio": 2.0 * (zeros[1] - zeros[0]) / period if len(zeros) > 1 else float("nan"),
             "trough": window(0.25, 0.75, np.min), "peak": peak, "decay_per_period": 1.0 - peak}
+
+
+def standing_wave_velocity(position: np.ndarray, a: float, k: float, h: float, g: float = G,
+                           x0: float = 0.0, z_bed: float = 0.0) -> np.ndarray:
+    """Linear mode-1 standing-wave velocity at the instant the surface is flat, m/s.
+
+    The potential-flow solution eta = a cos(k x') sin(omega t), x' = x - x0, over a bed at
+    z_bed: u = -(a omega / sinh kh) sin(k x') cosh(k z'), w = (a omega / sinh kh) cos(k x')
+    sinh(k z'), z' = z - z_bed, at t = 0. Started from it on a flat, unstrained lattice, a tank
+    measures the wave's frequency with no staircase surface and no strained start.
+
+    Args:
+      position: (N, 2) m. a: amplitude the wave will reach, m. k: wavenumber, 1/m. h: depth, m.
+
+    Returns:
+      (N, 2) velocity, m/s (divergence-free, w = eta_t at z' = h).
+    """
+    x = np.asarray(position, float)
+    amp = a * standing_wave_frequency(k, h, g) / math.sinh(k * h)
+    xp, zp = k * (x[:, 0] - x0), k * (x[:, 1] - z_bed)
+    return np.stack([-amp * np.sin(xp) * np.cosh(zp), amp * np.cos(xp) * np.sinh(zp)], axis=1)
+
+
+def damped_mode_fit(t: np.ndarray, a: np.ndarray, omega: float) -> dict[str, float]:
+    """Least-squares fit of a mode record to A exp(-lambda t) cos(w t + phi) + B.
+
+    Every sample votes for the frequency, so it needs no clean zero crossings.
+
+    Args:
+      t: (T,) s; a: (T,) m; omega: the theory's angular frequency, rad/s (the starting guess).
+
+    Returns:
+      dict with ``omega_ratio`` (w / omega), ``decay_rate`` (lambda, 1/s), ``amplitude`` (A, m),
+      ``offset`` (B, m) and ``rms`` (m, of the residual).
+    """
+    from scipy.optimize import curve_fit
+
+    t, a = np.asarray(t, float), np.asarray(a, float)
+
+    def f(t, A, lam, w, phi, B):
+        return A * np.exp(-lam * t) * np.cos(w * t + phi) + B
+
+    # the phase guess from the record's first quarter period: cos (rest start) or -sin
+    q = t <= 0.25 * 2.0 * math.pi / omega
+    phi0 = 0.0 if abs(a[q][0]) >= 0.5 * np.max(np.abs(a[q])) else -0.5 * math.pi
+    p, _ = curve_fit(f, t, a, p0=(float(np.max(np.abs(a))), 0.0, omega, phi0, 0.0), maxfev=20000)
+    A, lam, w, phi, B = p
+    if A < 0:
+        A, phi = -A, phi + math.pi
+    return {"omega_ratio": float(w / omega), "decay_rate": float(lam), "amplitude": float(A),
+            "offset": float(B), "rms": float(np.sqrt(np.mean((f(t, *p) - a) ** 2)))}

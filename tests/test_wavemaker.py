@@ -510,3 +510,43 @@ def test_standing_wave_metrics_on_an_exact_cosine():
     assert r["period_ratio"] == pytest.approx(1 / 1.1, rel=1e-4)
     assert r["trough"] == pytest.approx(-np.exp(-d * np.pi / w), rel=2e-3)
     assert r["peak"] == pytest.approx(np.exp(-d * 2 * np.pi / w), rel=2e-3)
+
+
+def test_damped_mode_fit_reads_a_noisy_record_back_from_either_start():
+    """The fit recovers w, the decay and the offset of A exp(-d t) cos(w t + phi) + B plus noise of
+    1 % of A, for a rest start (phi = 0) and a velocity start (phi = -pi/2)."""
+    t = np.linspace(0.0, 6.0, 3001)
+    noise = 1e-4 * np.random.default_rng(0).normal(size=t.size)
+    for phi in (0.0, -0.5 * np.pi):
+        a = 0.01 * np.exp(-0.05 * t) * np.cos(2.1 * t + phi) + 2e-4 + noise
+        r = flume.damped_mode_fit(t, a, 2.0)
+        assert r["omega_ratio"] == pytest.approx(1.05, rel=1e-3)
+        assert r["decay_rate"] == pytest.approx(0.05, abs=5e-3)
+        assert r["offset"] == pytest.approx(2e-4, abs=2e-5)
+        assert r["rms"] == pytest.approx(1e-4, rel=0.1)
+
+
+def test_standing_wave_velocity_is_the_linear_potential_flow():
+    """The start field of ``standing_wave.py --start velocity``: no flow through the walls
+    (u = 0 at x' = 0, L) or the bed (w = 0 at z' = 0), w = a omega cos(k x') at the surface
+    (eta_t of a sin(omega t) cos(k x')), and divergence-free (central differences: below
+    1e-7 of the velocity gradients)."""
+    L, h, a = 2.0, 0.2, 0.01
+    k = np.pi / L
+    om = flume.standing_wave_frequency(k, h)
+    x = np.linspace(0.0, L, 41)
+
+    def v(px, pz):
+        return flume.standing_wave_velocity(np.stack([px, pz], 1), a, k, h, x0=0.005, z_bed=0.005)
+
+    z = np.full_like(x, 0.005)  # the bed face
+    assert np.allclose(v(np.full_like(x, 0.005), np.linspace(0.005, h, 41))[:, 0], 0.0, atol=1e-15)
+    assert np.allclose(v(np.full_like(x, L + 0.005), np.linspace(0.005, h, 41))[:, 0], 0.0, atol=1e-15)
+    assert np.allclose(v(x + 0.005, z)[:, 1], 0.0, atol=1e-15)
+    top = v(x + 0.005, z + h)
+    assert np.allclose(top[:, 1], a * om * np.cos(k * x), rtol=1e-12, atol=1e-15)
+    e = 1e-5
+    px, pz = np.random.default_rng(1).uniform(0, L, 50), np.random.default_rng(2).uniform(0, h, 50)
+    div = ((v(px + e, pz)[:, 0] - v(px - e, pz)[:, 0]) + (v(px, pz + e)[:, 1] - v(px, pz - e)[:, 1])) / (2 * e)
+    grad_scale = k * a * om / np.sinh(k * h)  # ~0.11 1/s
+    assert np.max(np.abs(div)) < 1e-7 * grad_scale

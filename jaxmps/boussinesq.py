@@ -53,9 +53,9 @@ def flume(t_paddle, x_paddle, h: float, length: float, gauges, t_end: float,
     """Surface elevation at the gauges of a flat flume driven by a paddle record.
 
     Args:
-      t_paddle, x_paddle: (P,) the paddle face's displacement from rest X(t), m, at increasing
-        times, s (e.g. the MPS run's ``paddle_x`` probe): X = 0 at t = 0, or the record starts
-        after t = 0 and the paddle is at rest before it.
+      t_paddle, x_paddle: (P,) the paddle face's displacement from rest X(t), m, at increasing,
+        evenly spaced times, s (e.g. the MPS run's ``paddle_x`` probe): X = 0 at t = 0, or the
+        record starts one spacing after t = 0 and the paddle is at rest before it.
       h: still-water depth, m. length: rest distance from the paddle face to the end wall, m.
       gauges: (G,) gauge positions, m from the paddle's rest face (as the MPS probes').
       t_end: simulated time, s. dx: grid spacing at rest, m. cfl: sqrt(g h) dt / dx.

@@ -63,7 +63,7 @@ def _gauge_metrics(t, a, b, x_b, H, h, flume):
 def _extra_gauges(x_b, step=0.5):
     """Gauges every ``step`` m from 1.0 m to x_b, besides 2.0 m and x_b, for the multi-gauge
     celerity (none when x_b is upstream of 2.0 m or step is 0). Each gauge adds two probes to
-    every step: seven gauges take the 6 m flume at dx 0.01 from ~55 to ~160 ms/step here."""
+    every step: seven gauges cost the 6 m flume at dx 0.01 about 5 % a step."""
     if x_b <= 2.0 or step <= 0:
         return ()
     return tuple(float(x) for x in np.arange(1.0, x_b + 1e-9, step)

@@ -53,7 +53,7 @@ def run_variant(spec: str, dx: float, dt: float, periods: float, a: float,
         v = flume.standing_wave_velocity(np.asarray(case.state.position), a, st["wave_k"],
                                          st["depth_built"], x0=0.5 * l0, z_bed=0.5 * l0)
         v = np.where(fluid[:, None], v, 0.0).astype(np.asarray(case.state.velocity).dtype)
-        case = dataclasses.replace(case, state=dataclasses.replace(case.state, velocity=jnp.asarray(v)))
+        case = dataclasses.replace(case, state=case.state.replace(velocity=jnp.asarray(v)))
     T = case.settings["period"]
     t0 = time.perf_counter()
     failed = None

@@ -24,9 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_banded
 
-from .flume import smooth
-
-G = 9.81
+from .flume import G, smooth
 
 
 def _paddle_motion(t_paddle, x_paddle, window: float):

@@ -235,14 +235,20 @@ def _hex_rows(h: float, l0: float) -> int:
     return n
 
 
+def _hex_row_z(z_face: float, row: int, l0: float) -> float:
+    """z (m) of hex row ``row`` of :func:`_hex_grid` over the floor face z_face: row 0 lies half a
+    row above the face."""
+    dz = HEX_ROW * l0
+    return z_face + 0.5 * dz + row * dz
+
+
 def _hex_grid(x_face: float, z_face: float, x_range: tuple[float, float], z_top: float,
               l0: float, layers: int) -> tuple[np.ndarray, np.ndarray]:
     """Hex nodes (:func:`jaxmps.boundaries.hex_nodes`) whose row 0 lies half a row above the floor
     face z_face and whose even rows start half a spacing right of the face x_face, from ``layers``
     l0 below the floor face up to z_top (m). Returns (positions (n, 2) m, row index (n,))."""
-    a, dz = HEX_SPACING * l0, HEX_ROW * l0
     return boundaries.hex_nodes(x_range, (z_face - layers * l0, z_top), l0,
-                                x_face + 0.5 * a, z_face + 0.5 * dz)
+                                x_face + 0.5 * HEX_SPACING * l0, _hex_row_z(z_face, 0, l0))
 
 
 def _hex_solitary_wave(s, l0, L, n_rows, wall_h, nw, nd, H, A, t0, law) -> Geometry:
@@ -250,7 +256,6 @@ def _hex_solitary_wave(s, l0, L, n_rows, wall_h, nw, nd, H, A, t0, law) -> Geome
     the depth built is n_rows HEX_ROW l0, from the floor face z = l0/2 to the top row's upper
     half-spacing."""
     layers = nw + nd
-    dz = HEX_ROW * l0
     xp, xe, zf = 0.5 * l0, L - 0.5 * l0, 0.5 * l0  # paddle, end-wall and floor faces
     x_lo = -(2 * layers) * l0
     pos, row = _hex_grid(xp, zf, (x_lo, L + layers * l0), wall_h, l0, layers)
@@ -268,7 +273,7 @@ def _hex_solitary_wave(s, l0, L, n_rows, wall_h, nw, nd, H, A, t0, law) -> Geome
     # the paddle block front first (its first slot, a wetted-face node, is the probe's particle)
     paddle = pos[paddle_m]
     order = np.lexsort((paddle[:, 1], -paddle[:, 0]))
-    still_level = zf + 0.5 * dz + (n_rows - 1) * dz  # the top row's z
+    still_level = _hex_row_z(zf, n_rows - 1, l0)  # the top row's z
     return _flume_geometry(s, pos[fluid_m], paddle[order], pk[paddle_m][order], walls, wkinds,
                            still_level, n_rows * HEX_ROW * l0, l0, L, wall_h, x_lo, layers, H, A, t0,
                            law)
@@ -382,7 +387,7 @@ def _hex_tank(W: float, wall_h: float, z_fill: float, l0: float, nw: int, nd: in
     fluid = pos[fluid_m]
     out = np.concatenate([fluid, walls])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8), wkinds])
-    return out, kind, fluid[:, 0], fluid[:, 1], n_rows * dz, zf + 0.5 * dz + (n_rows - 1) * dz
+    return out, kind, fluid[:, 0], fluid[:, 1], n_rows * dz, _hex_row_z(zf, n_rows - 1, l0)
 
 
 CASES: dict[str, CaseSpec] = {

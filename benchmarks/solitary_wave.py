@@ -70,6 +70,25 @@ def _extra_gauges(x_b, step=0.5):
                  if abs(x - 2.0) > 1e-9 and abs(x - x_b) > 1e-9)
 
 
+def _crest_decay(t, traces, xs, H, h):
+    """Crest (0.05 s moving average, :func:`jaxmps.flume.crest`) and fitted height
+    (:func:`jaxmps.flume.fit_height`) at every gauge, relative to H, and the least-squares slope
+    of each along the flume (fraction of H per metre; negative: the wave loses height as it
+    runs). One slope over every gauge resolves a decay that the ~2 % scatter of a single
+    gauge's crest hides."""
+    from jaxmps import flume as fl
+
+    k, c = fl.solitary_constants(H, h, fl.G)[:2]
+    crest, fitted = [], []
+    for e in traces:
+        a = fl.crest(t, np.asarray(e), tau=1.0 / (k * c))
+        crest.append(a["height"] / H - 1)
+        fitted.append(fl.fit_height(t, np.asarray(e), H, h, a["time"])["height"] / H - 1)
+    return {"crest_error": crest, "fit_error": fitted,
+            "crest_per_m": float(np.polyfit(xs, crest, 1)[0]),
+            "fit_per_m": float(np.polyfit(xs, fitted, 1)[0])}
+
+
 def _multi_gauge(run, t, xp, x_b, more, H, h, flume, dx, t_end):
     """The celerity from every gauge (:func:`jaxmps.flume.celerity_fit`, volume and highest-
     particle gauges) and the ideal-fluid reference driven by this run's own paddle record
@@ -89,6 +108,7 @@ def _multi_gauge(run, t, xp, x_b, more, H, h, flume, dx, t_end):
     for key, probe in (("", "gauge"), ("vol_", "volume")):
         traces = [run.probes[f"{probe}_{n}"][1] for n in names]
         out[f"{key}celerity_fit"] = fl.celerity_fit(t, traces, xs, H, h)
+        out[f"{key}crest_decay"] = _crest_decay(t, traces, xs, H, h)
     ref = boussinesq.flume(t, xp, h, flume, xs, t_end=t_end, dx=min(dx, 0.01))
     rf = fl.celerity_fit(ref["t"], ref["eta"], xs, H, h)
     i2, ib = int(np.argmin(np.abs(xs - 2.0))), int(np.argmin(np.abs(xs - x_b)))
@@ -460,6 +480,13 @@ def main():
                           f"(two gauges {100 * r['reference']['celerity_two_gauges_error']:+.1f} %); "
                           f"volume arrival - reference (ms): "
                           + " ".join(f"{v:+.0f}" for v in r["vol_arrival_minus_reference_ms"]), flush=True)
+                    dec = r["vol_crest_decay"]
+                    print(f"  volume crest at the gauges (%): "
+                          + " ".join(f"{100 * v:+.1f}" for v in dec["crest_error"])
+                          + f"; decay {100 * dec['crest_per_m']:+.2f} % of H per m (fitted "
+                          f"{100 * dec['fit_per_m']:+.2f}); the reference's crests (%): "
+                          + " ".join(f"{100 * (v / H - 1):+.1f}" for v in r["reference"]["crest"]),
+                          flush=True)
     print("wrote", save())
     for p in _figures(results, tag):
         print("figure", p)

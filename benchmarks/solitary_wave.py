@@ -10,7 +10,8 @@ celerity between x = 2.0 and 3.0 m against sqrt(g(h + H)), the RMS of eta(t) at 
 H sech^2(k(x - ct - x0)) aligned by its crest, the trailing-tail amplitude, and the mass check
 (fluid particles all active, none behind the paddle or below the floor). With gauges every
 ``--gauge-step`` m from 1.0 m to the second gauge, also the celerity fitted to every gauge's
-arrival (with its standard error) and the ideal-fluid reference: Peregrine's Boussinesq
+arrival (with its standard error), the crest at every gauge with its decay along the flume
+(fraction of H per metre), and the ideal-fluid reference: Peregrine's Boussinesq
 equations driven by the run's own paddle record (``jaxmps.boussinesq``), whose arrivals show
 what the paddle and the estimators do without the scheme's errors. The flume is shortened
 to 4.0 m (default; the two gauges need no more, and the end-wall reflection reaches the 3 m

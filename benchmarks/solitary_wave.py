@@ -72,19 +72,15 @@ def _extra_gauges(x_b, step=0.5):
 
 
 def _crest_decay(t, traces, xs, H, h):
-    """Crest (0.05 s moving average, :func:`jaxmps.flume.crest`) and fitted height
-    (:func:`jaxmps.flume.fit_height`) at every gauge, relative to H, and the least-squares slope
+    """Crest and fitted height at every gauge relative to H (``crest_error`` and
+    ``crest_fit_error`` of :func:`jaxmps.flume.profile_metrics`), and the least-squares slope
     of each along the flume (fraction of H per metre; negative: the wave loses height as it
     runs). One slope over every gauge resolves a decay that the ~2 % scatter of a single
     gauge's crest hides."""
     from jaxmps import flume as fl
 
-    k, c = fl.solitary_constants(H, h, fl.G)[:2]
-    crest, fitted = [], []
-    for e in traces:
-        a = fl.crest(t, np.asarray(e), tau=1.0 / (k * c))
-        crest.append(a["height"] / H - 1)
-        fitted.append(fl.fit_height(t, np.asarray(e), H, h, a["time"])["height"] / H - 1)
+    m = [fl.profile_metrics(t, np.asarray(e), H, h) for e in traces]
+    crest, fitted = [g["crest_error"] for g in m], [g["crest_fit_error"] for g in m]
     return {"crest_error": crest, "fit_error": fitted,
             "crest_per_m": float(np.polyfit(xs, crest, 1)[0]),
             "fit_per_m": float(np.polyfit(xs, fitted, 1)[0])}

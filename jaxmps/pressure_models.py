@@ -180,6 +180,50 @@ class IP1(PressureModel):
         return super().pair_pressure(ctx, p) + self._artificial_pair(ctx)
 
 
+def ip1_rescale(a0: float, a1: float, dt: float, dt_ref: float = 1e-3) -> tuple[float, float]:
+    """IP1's a0, a1 tuned at the step ``dt_ref`` (s), moved to the step ``dt`` (s) so that the
+    density error relaxes by the same factor per second.
+
+    a0 and a1 act per step. Linearised, the density error e = n - n0 of one particle follows
+    e^{k+1} - 2 e^k + e^{k-1} + a1 (e^k - e^{k-1}) + a0 e^k = 0, whose two roots z_1, z_2 of
+    z^2 + (a0 + a1 - 2) z + (1 - a1) = 0 are its decay factors per step. The returned pair has
+    the roots z_i^(dt / dt_ref): both modes keep their decay per second (the paper's 0.096, 0.96
+    at 1e-3 s, roots 0.900 and 0.044, become 0.0407, 0.800 at 5e-4 s). Reused unchanged at half
+    the step they relax twice as fast per second: at dx 0.01 the still tank's bulk then moves
+    at 67.8 mm/s rms after 1 s at 5e-4 s, 37.5 with the rescaled pair, 25.3 at 1e-3 s
+    (``benchmarks/README.md``, *What the short step does*). a2 weights the current step's own
+    prediction (it leaves 1 - a2 of the explicit-force error per step) and is not rescaled. (The
+    first-order scaling a1 dt/dt_ref, a0 (dt/dt_ref)^2, a damped oscillator's, keeps only the
+    slow root.)
+
+    Args:
+      a0, a1: coefficients at ``dt_ref``; the roots must not be real and <= 0 (a dead-beat or
+        sign-alternating mode, such as BP's a0 = a1 = 1, has no rate per second to keep).
+      dt, dt_ref: the new and the tuned time step, s (> 0).
+
+    Returns:
+      (a0, a1) for ``dt``, floats; ``dt == dt_ref`` returns the input.
+
+    Raises:
+      ValueError: a step <= 0, or a root real and <= 0.
+    """
+    import numpy as np  # host-side set-up, not traced
+
+    if not (dt > 0 and dt_ref > 0):
+        raise ValueError(f"time steps must be > 0 s, got dt={dt!r}, dt_ref={dt_ref!r}")
+    z = np.roots([1.0, a0 + a1 - 2.0, 1.0 - a1]).astype(complex)
+    if np.any((np.abs(z.imag) < 1e-12) & (z.real <= 1e-12)):
+        raise ValueError(f"a0={a0:g}, a1={a1:g} give the density error a root "
+                         f"{z.real[np.argmin(z.real)]:.3g} <= 0 per step (dead-beat or alternating): "
+                         "no decay per second to keep across steps; use coefficients with "
+                         "positive roots, e.g. the paper's a0=0.096, a1=0.96")
+    if dt == dt_ref:
+        return float(a0), float(a1)
+    zr = z ** (dt / dt_ref)
+    a1_new = 1.0 - float(np.real(zr[0] * zr[1]))
+    return 2.0 - a1_new - float(np.real(zr[0] + zr[1])), a1_new
+
+
 class IP2(PressureModel):
     """Tanaka & Masunaga (2010) mixed source (``method.md`` §4)::
 

@@ -8,7 +8,7 @@ import pytest
 import jaxmps
 from jaxmps import operators as ops
 from jaxmps import ppe, solver
-from jaxmps.pressure_models import MODELS, StepContext
+from jaxmps.pressure_models import MODELS, StepContext, ip1_rescale
 
 
 def _context(case, jitter=0.0):
@@ -237,3 +237,42 @@ def test_grad_correction_on_a_case_built_without_it_is_a_config_error():
     with pytest.raises(ConfigError, match="corrected gradient"):
         cal.calibrate(case, cal.TraceLoss("bottom_pressure", ref), ("grad_correction",), 2)
     assert jaxmps.make_case("hydrostatic", dx=0.04, grad_correction=1.0).cfg.grad_correction
+
+
+def _relax(a0, a1, dt, t_end, e0=1.0, de0=0.0):
+    """The linearised IP1 density error e(t) (e^{k+1} = (2 - a0 - a1) e^k - (1 - a1) e^{k-1})
+    from e = e0 with slope de0 (1/s), sampled at t_end (s)."""
+    e_prev, e = e0 - de0 * dt, e0
+    for _ in range(int(round(t_end / dt))):
+        e_prev, e = e, (2 - a0 - a1) * e - (1 - a1) * e_prev
+    return e
+
+
+@pytest.mark.parametrize("a0,a1", [(0.096, 0.96), (0.5, 0.5)])  # real roots; a complex pair
+def test_ip1_rescale_keeps_the_density_error_decay_per_second(a0, a1):
+    """The rescaled coefficients relax a density error by the same factor per second at the new
+    step, mode by mode: the per-step reuse relaxes it at twice the rate at half the step."""
+    z = np.roots([1, a0 + a1 - 2, 1 - a1])
+    for dt in (5e-4, 2.5e-4, 2e-3):
+        b0, b1 = ip1_rescale(a0, a1, dt, 1e-3)
+        zb = np.roots([1, b0 + b1 - 2, 1 - b1])
+        np.testing.assert_allclose(np.sort_complex(zb), np.sort_complex(z ** (dt / 1e-3)),
+                                   rtol=1e-9, atol=1e-12)
+    # the slow mode alone (started on it): the same e(t) over 20 ms at 1e-3 and 5e-4 s
+    zs = np.max(np.abs(z))
+    if np.all(np.isreal(z)):
+        b0, b1 = ip1_rescale(a0, a1, 5e-4, 1e-3)
+        ref = _relax(a0, a1, 1e-3, 0.02, de0=np.log(zs) / 1e-3)
+        new = _relax(b0, b1, 5e-4, 0.02, de0=np.log(zs) / 1e-3)
+        reused = _relax(a0, a1, 5e-4, 0.02, de0=np.log(zs) / 1e-3)
+        assert abs(new - ref) < 0.02 * abs(ref) and abs(ref - zs ** 20) < 0.05 * zs ** 20
+        assert reused < 0.5 * ref  # per-step reuse relaxes twice as fast per second
+    assert ip1_rescale(a0, a1, 1e-3, 1e-3) == (a0, a1)
+    assert ip1_rescale(*ip1_rescale(a0, a1, 5e-4, 1e-3), 1e-3, 5e-4) == pytest.approx((a0, a1))
+
+
+def test_ip1_rescale_refuses_dead_beat_and_bad_steps():
+    with pytest.raises(ValueError, match="dead-beat"):
+        ip1_rescale(1.0, 1.0, 5e-4)  # BP's coefficients: the error is gone in one step
+    with pytest.raises(ValueError, match="> 0"):
+        ip1_rescale(0.096, 0.96, 0.0)

@@ -79,6 +79,11 @@ SOLVER_KEYS: dict[str, Key] = {
     "re_pnd": Key(2.1, lo=1.0, hi=6.0, units="l0", description="PND radius"),
     "re_grad": Key(2.1, lo=1.0, hi=6.0, units="l0", description="gradient radius"),
     "re_lap": Key(3.1, lo=1.0, hi=6.0, units="l0", description="Laplacian radius"),
+    "re_hat": Key(0.0, lo=0.0, hi=6.0, units="l0",
+                  description="radius of the pressure gradient's neighbourhood-minimum term (p_hat "
+                              "and its one-body repulsion), in (1, re_grad]; 0 = re_grad, one kernel "
+                              "(Koshizuka et al. 1998). 1.55 leaves the square lattice's rows-sliding "
+                              "mode nearly neutral (benchmarks/README.md)"),
     "skin": Key(0.45, lo=0.0, hi=2.0, units="l0", description="neighbour-list skin (rebuild when two nearby particles moved skin relative to each other)"),
     "max_neighbors": Key(0, type="int", lo=0, hi=4096, description="neighbour table width K (0 = auto)"),
     "cell_capacity": Key(0, type="int", lo=0, hi=4096, description="particles per row of three cells in the cell list (0 = auto)"),
@@ -326,6 +331,10 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         raise ConfigError("dtype=float64 needs 64-bit JAX: set JAX_ENABLE_X64=1 or call "
                           "jax.config.update('jax_enable_x64', True) before building the case")
     model = get_model(s["model"])
+    if s["re_hat"] and not 1.0 < s["re_hat"] <= s["re_grad"]:
+        raise ConfigError(f"re_hat={s['re_hat']:g} l0 must lie in (1, re_grad = {s['re_grad']:g}] "
+                          "(the nearest neighbours must take part, and p_hat is a minimum over the "
+                          "gradient's neighbours), or be 0 for re_grad itself")
     geo = spec.build(s)
     l0 = geo.l0 or s["dx"]
     if len(geo.position) > MAX_PARTICLES:
@@ -351,6 +360,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     cfg = StaticConfig(
         l0=l0, capacity=len(geo.position), domain_lo=geo.domain_lo, domain_hi=geo.domain_hi,
         model=model.name, re_pnd=s["re_pnd"], re_grad=s["re_grad"], re_lap=s["re_lap"],
+        re_hat=s["re_hat"],
         skin=s["skin"], max_neighbors=s["max_neighbors"] or k_auto,
         cell_capacity=s["cell_capacity"] or m_auto,
         clamp_negative=model.clamp_negative if s["clamp_negative"] is None else s["clamp_negative"],

@@ -66,6 +66,9 @@ class StaticConfig:
       l0: initial particle spacing, m.
       re_pnd, re_grad, re_lap: radii of the PND, gradient (and divergence) and Laplacian
         operators, in units of l0 (defaults 2.1 / 2.1 / 3.1, the Koshizuka-lab sample code).
+      re_hat: radius in l0 of the pressure gradient's neighbourhood-minimum term (p_hat and its
+        one-body repulsion, :meth:`jaxmps.pressure_models.PressureModel.pressure_gradient`),
+        in (1, re_grad]; 0 (default) = re_grad, the one kernel of Koshizuka et al. (1998).
       skin: extra neighbour-list radius, in units of l0: the table stays valid while no two
         nearby particles have moved by more than skin relative to each other since it was built
         (:func:`jaxmps.neighbors.needs_rebuild`).
@@ -128,6 +131,7 @@ class StaticConfig:
     re_pnd: float = 2.1
     re_grad: float = 2.1
     re_lap: float = 3.1
+    re_hat: float = 0.0
     skin: float = 0.45
     max_neighbors: int = 48
     cell_capacity: int = 24
@@ -235,6 +239,17 @@ class StaticConfig:
     @property
     def n0_grad(self) -> float:
         return self.reference("grad")["n0"]
+
+    @property
+    def hat_kernel(self) -> float | None:
+        """Radius of the gradient's neighbourhood-minimum term in l0 when it has its own kernel
+        (``re_hat`` in (1, re_grad)), else None (one kernel, re_grad)."""
+        return self.re_hat if self.re_hat and self.re_hat != self.re_grad else None
+
+    @property
+    def n0_hat(self) -> float:
+        """Lattice number density at :attr:`hat_kernel` (re_grad's without one)."""
+        return lattice_reference(self.hat_kernel or self.re_grad, self.dim, self.lattice)["n0"]
 
     @property
     def n0_lap(self) -> float:

@@ -96,12 +96,29 @@ class PressureModel(Strategy):
         theta is traced (differentiable, vmappable); no gradient flows through p_hat's choice
         of neighbour, only through its value. ``grad_correction`` kappa > 0 then blends in the
         corrective matrix (:func:`corrected_gradient`), which restores the full hydrostatic
-        support of free-surface particles and removes most of the damping of gravity waves."""
-        theta = ctx.prm.p_hat_weight
-        p_hat = ops.neighbour_min(ctx.w_grad, ctx.pairs.idx, p)
-        g = ops.gradient(ctx.pairs, ctx.w_grad, p, ctx.cfg.n0_grad,
-                         phi_i=p_hat + (1.0 - theta) * (p - p_hat), dim=ctx.cfg.dim)
-        return corrected_gradient(ctx, g)
+        support of free-surface particles and removes most of the damping of gravity waves.
+
+        ``StaticConfig.re_hat`` in (1, re_grad) puts the theta term, p_hat and its one-body
+        repulsion, on a kernel of its own radius, d/n0_hat sum_j r_ij w_hat/r^2 (w_hat =
+        re_hat l0 / r - 1 over the same neighbour kinds), while the differences p_j - p_i keep
+        re_grad. Under hydrostatic compression that repulsion is what buckles a square lattice
+        into sliding rows at re_grad 2.1 (:func:`jaxmps.stability.rows_sliding_estimate`: the
+        lattice's transverse stiffness turns positive below 1.547 l0); at re_hat 1.5 the still
+        tank's leading mode grows at 1.8 /s instead of 29.4 /s (dx 0.01, ``benchmarks/README.md``)."""
+        theta, cfg = ctx.prm.p_hat_weight, ctx.cfg
+        if cfg.hat_kernel is None:
+            p_hat = ops.neighbour_min(ctx.w_grad, ctx.pairs.idx, p)
+            g = ops.gradient(ctx.pairs, ctx.w_grad, p, cfg.n0_grad,
+                             phi_i=p_hat + (1.0 - theta) * (p - p_hat), dim=cfg.dim)
+            return corrected_gradient(ctx, g)
+        # the same split, sum_j (p_j - p_i) r w / r^2 + theta (p_i - p_hat_i) sum_j r w / r^2,
+        # with the one-body term (and p_hat) on the kernel of radius re_hat l0 over the same
+        # neighbour kinds
+        w_hat = ops.weight(ctx.pairs, cfg.hat_kernel * cfg.l0, ctx.w_grad > 0)
+        p_hat = ops.neighbour_min(w_hat, ctx.pairs.idx, p)
+        g = ops.gradient(ctx.pairs, ctx.w_grad, p, cfg.n0_grad, dim=cfg.dim)
+        one = (cfg.dim / cfg.n0_hat) * ops.pair_sum(w_hat / ctx.pairs.r**2, ctx.pairs)
+        return corrected_gradient(ctx, g + (theta * (p - p_hat))[:, None] * one)
 
     def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:
         """(N, K) Pa: the antisymmetric pair coefficient c_ij = p_i + p_j of the gradient.

@@ -276,3 +276,35 @@ def test_ip1_rescale_refuses_dead_beat_and_bad_steps():
         ip1_rescale(1.0, 1.0, 5e-4)  # BP's coefficients: the error is gone in one step
     with pytest.raises(ValueError, match="> 0"):
         ip1_rescale(0.096, 0.96, 0.0)
+
+
+def test_short_hat_kernel_keeps_the_gradient_exact_and_tends_to_one_kernel(hydro_case):
+    """``re_hat``: the neighbourhood-minimum term (p_hat and its one-body repulsion) on its own
+    kernel. On a linear pressure it is still zero on full interior neighbourhoods (the gradient
+    exact there), it differs from the one-kernel form where the neighbourhood is incomplete,
+    and as re_hat -> re_grad it tends to the one-kernel form (the split is exact algebra)."""
+    ctx = _context(hydro_case)
+    cfg = hydro_case.cfg
+    x = np.asarray(hydro_case.state.position)
+    a, b = 300.0, -9810.0  # Pa/m
+    p = jnp.asarray(20000.0 + a * x[:, 0] + b * x[:, 1])
+    fluid = np.asarray(hydro_case.state.kind) == 0
+    interior = fluid & (np.asarray(ctx.n_star) > 0.999 * cfg.n0_pnd)
+    interior &= x[:, 1] < x[fluid, 1].max() - 3 * cfg.l0
+
+    def grad(re_hat):
+        c = dataclasses.replace(ctx, cfg=cfg.replace(re_hat=re_hat))
+        return np.asarray(MODELS["ip1"].pressure_gradient(c, p))
+
+    one, short = grad(0.0), grad(1.5)
+    np.testing.assert_allclose(short[interior], np.broadcast_to([a, b], (interior.sum(), 2)),
+                               rtol=1e-9, atol=1e-6 * abs(b))
+    assert np.abs(short - one)[fluid].max() > 0.02 * abs(b)  # 5.6 % of the slope, at the edge
+    near = grad(cfg.re_grad * (1 - 1e-9))
+    np.testing.assert_allclose(near, one, rtol=0, atol=1e-5 * abs(b))
+
+
+@pytest.mark.parametrize("re_hat", [0.9, 2.5])
+def test_hat_kernel_outside_one_to_re_grad_is_a_config_error(re_hat):
+    with pytest.raises(jaxmps.ConfigError, match="re_hat"):
+        jaxmps.make_case("hydrostatic", dx=0.05, model="ip1", re_hat=re_hat)

@@ -120,6 +120,19 @@ def test_hex_lattice_has_no_bulk_mode(rows_mode):
     assert mode["rate"] < 0.15 * rows_mode["rate"]
 
 
+def test_short_hat_kernel_has_no_rows_sliding_mode(rows_mode):
+    """The one-body repulsion on a kernel of 1.5 l0 (``re_hat``; the pressure differences keep
+    re_grad 2.1): the pencil estimate's stiffness turns positive below 1.547 l0, and the step's
+    own leading mode of the square tank no longer grows as the rows-sliding one does: 0.7 against
+    16.3 /s here, 1.8 against 29.4 /s at dx 0.01 with P_a = 10 Pa (benchmarks/README.md)."""
+    case = jaxmps.make_case("standing_wave", **{**KEYS, "re_hat": 1.5})
+    assert case.cfg.hat_kernel == 1.5 and case.cfg.re_grad == 2.1
+    assert stability.rows_sliding_estimate(1.5, case.cfg.l0)["stiffness"] > 0
+    assert stability.rows_sliding_estimate(1.6, case.cfg.l0)["stiffness"] < 0
+    mode = stability.leading_mode(case, stability.settle(case, 1000.0, 0.5), n_iter=500)
+    assert mode["rate"] < 0.3 * rows_mode["rate"]
+
+
 def test_settle_refuses_a_paddle_case():
     case = jaxmps.make_case("solitary_wave", dx=0.04, dtype=jnp.float64)
     with pytest.raises(jaxmps.ConfigError, match="moves walls"):

@@ -22,7 +22,7 @@ from .params import PARAM_SPECS, Params, make_params
 from .pressure_models import MODELS, PressureModel, get_model
 from .probes import ColumnHeight, ParticlePressure, SurgeFront, sensor_weights
 from .state import Kind, NeighborList, ParticleState, Surface
-from .validation import ConfigError, Key, check
+from .validation import ConfigError, Key, check, check_radii
 
 
 #: Largest particle count make_case builds (a mistyped dx should fail fast, not exhaust memory).
@@ -76,9 +76,9 @@ SOLVER_KEYS: dict[str, Key] = {
     "dt": Key(None, lo=0.0, hi=0.1, open_lo=True, units="s",
               description="time step (default: the case's, limited by the Courant estimate)"),
     "model": Key("bp", type="str", choices=tuple(MODELS), description="pressure model"),
-    "re_pnd": Key(2.1, lo=1.0, hi=6.0, units="l0", description="PND radius"),
-    "re_grad": Key(2.1, lo=1.0, hi=6.0, units="l0", description="gradient radius"),
-    "re_lap": Key(3.1, lo=1.0, hi=6.0, units="l0", description="Laplacian radius"),
+    "re_pnd": Key(2.1, lo=1.0, hi=6.0, open_lo=True, units="l0", description="PND radius"),
+    "re_grad": Key(2.1, lo=1.0, hi=6.0, open_lo=True, units="l0", description="gradient radius"),
+    "re_lap": Key(3.1, lo=1.0, hi=6.0, open_lo=True, units="l0", description="Laplacian radius"),
     "re_hat": Key(0.0, lo=0.0, hi=6.0, units="l0",
                   description="radius of the pressure gradient's neighbourhood-minimum term (p_hat "
                               "and its one-body repulsion), in (1, re_grad]; 0 = re_grad, one kernel "
@@ -331,10 +331,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         raise ConfigError("dtype=float64 needs 64-bit JAX: set JAX_ENABLE_X64=1 or call "
                           "jax.config.update('jax_enable_x64', True) before building the case")
     model = get_model(s["model"])
-    if s["re_hat"] and not 1.0 < s["re_hat"] <= s["re_grad"]:
-        raise ConfigError(f"re_hat={s['re_hat']:g} l0 must lie in (1, re_grad = {s['re_grad']:g}] "
-                          "(the nearest neighbours must take part, and p_hat is a minimum over the "
-                          "gradient's neighbours), or be 0 for re_grad itself")
+    check_radii(s["re_pnd"], s["re_grad"], s["re_lap"], s["re_hat"])
     geo = spec.build(s)
     l0 = geo.l0 or s["dx"]
     if len(geo.position) > MAX_PARTICLES:

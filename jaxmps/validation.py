@@ -119,11 +119,28 @@ COMPILED_PHASES = (("shifting", "shift", "particle shifting", "shift=0.2"),
                     "grad_correction=1"))
 
 
+def check_radii(re_pnd: float, re_grad: float, re_lap: float, re_hat: float = 0.0) -> None:
+    """Host check of the kernel radii (units of l0): each must exceed 1 so that the nearest
+    neighbours take part, and ``re_hat`` (0: re_grad itself) must lie in (1, re_grad], since p_hat
+    is a minimum over the gradient's neighbours. Raises ConfigError naming the valid range."""
+    for name, r in (("re_pnd", re_pnd), ("re_grad", re_grad), ("re_lap", re_lap)):
+        if not r > 1.0:
+            raise ConfigError(f"{name}={r:g} l0 must exceed 1: a kernel that ends inside the "
+                              f"nearest-neighbour distance sees no neighbours on the lattice")
+    if re_hat and not 1.0 < re_hat <= re_grad:
+        raise ConfigError(f"re_hat={re_hat:g} l0 must lie in (1, re_grad = {re_grad:g}] "
+                          "(the nearest neighbours must take part, and p_hat is a minimum over the "
+                          "gradient's neighbours), or be 0 for re_grad itself")
+
+
 def check_compiled(cfg, params=None, names=()) -> None:
     """Host check: a case built without one of :data:`COMPILED_PHASES` has no such phase, so its
     leaf > 0 in ``params`` (or the leaf among fitted ``names``) would be silently ignored.
-    Raises ConfigError naming the fix."""
+    Raises ConfigError naming the fix. Also checks the kernel radii (:func:`check_radii`), which
+    a :class:`~jaxmps.config.StaticConfig` built by hand has not been through."""
     import numpy as np
+
+    check_radii(cfg.re_pnd, cfg.re_grad, cfg.re_lap, cfg.re_hat)
 
     for flag, leaf, what, example in COMPILED_PHASES:
         if getattr(cfg, flag):

@@ -308,3 +308,16 @@ def test_short_hat_kernel_keeps_the_gradient_exact_and_tends_to_one_kernel(hydro
 def test_hat_kernel_outside_one_to_re_grad_is_a_config_error(re_hat):
     with pytest.raises(jaxmps.ConfigError, match="re_hat"):
         jaxmps.make_case("hydrostatic", dx=0.05, model="ip1", re_hat=re_hat)
+
+
+def test_hand_built_config_with_a_bad_hat_kernel_is_refused_before_running():
+    """make_case checks re_hat, but a StaticConfig edited by hand has not been through it: the
+    host check every run / ensemble / calibration calls refuses it too."""
+    from jaxmps.validation import check_compiled
+
+    case = jaxmps.make_case("hydrostatic", dx=0.05, model="ip1")
+    check_compiled(case.cfg, case.params)
+    with pytest.raises(jaxmps.ConfigError, match=r"re_hat=2\.5 l0 must lie in \(1, re_grad = 2\.1\]"):
+        check_compiled(case.cfg.replace(re_hat=2.5), case.params)
+    with pytest.raises(jaxmps.ConfigError, match="re_lap=0.9 l0 must exceed 1"):
+        check_compiled(case.cfg.replace(re_lap=0.9), case.params)

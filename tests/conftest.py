@@ -15,6 +15,35 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
                       os.path.join(tempfile.gettempdir(), "jaxmps-pytest-xla-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
 
+#: the persistent cache is pruned at the start of a run (controller only) to the newest entries
+#: within this many bytes: each change to the step's code leaves its old executables behind
+XLA_CACHE_MAX_BYTES = 2 << 30
+
+
+def _prune_xla_cache(folder: str, max_bytes: int = XLA_CACHE_MAX_BYTES) -> int:
+    """Delete the least recently written files of ``folder`` until the rest fit in
+    ``max_bytes``; returns the number deleted. jax's own LRU limit needs the ``filelock``
+    package, which the tests do not otherwise need."""
+    try:
+        entries = [e for e in os.scandir(folder) if e.is_file()]
+    except OSError:
+        return 0
+    entries.sort(key=lambda e: e.stat().st_mtime, reverse=True)
+    total, deleted = 0, 0
+    for e in entries:
+        total += e.stat().st_size
+        if total > max_bytes:
+            try:
+                os.remove(e.path)
+                deleted += 1
+            except OSError:  # another run's worker removed or is writing it
+                pass
+    return deleted
+
+
+if "PYTEST_XDIST_WORKER" not in os.environ:
+    _prune_xla_cache(os.environ["JAX_COMPILATION_CACHE_DIR"])
+
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)

@@ -1,0 +1,113 @@
+"""The large solitary wave sent into agitated water: does the water's agitation set its decay?
+
+    python benchmarks/agitated_wave.py --kicks 0 0.015 0.025            # ~4 min a run, one core
+
+At dt 1e-3 the 0.07 m wave of the 6 m flume loses 3-5 % of H per metre at every setting tried,
+and only the short step (dt 5e-4 with the paper's a0, a1), whose still water is 2-3 times
+louder, removed that loss (``benchmarks/README.md``, *The time step*). This script separates the
+agitation from the step. Every ``--every`` steps it adds a Gaussian velocity kick of ``KICK`` m/s per
+component to every fluid particle. That is a crude heat bath: the next pressure solve removes the
+compressive part of the kick, and the scheme's own damping balances the rest. The kicks come from a seeded
+NumPy generator on the host between jitted chunks (``jaxmps.stability.damped_chunk`` without
+damping), so runs are reproducible. Measured:
+
+- the bulk's rms speed ahead of the wave (4.6 < x < 5.8 m, z < h - 3 dx), at 1, 2 and 3 s;
+- the volume gauge at 1, 1.5, ..., 4 m, from the positions every chunk, with the probe's own window
+  (:func:`jaxmps.probes.gauge_window`, σ = 1.5 dx);
+- its crest error (:func:`jaxmps.flume.profile_metrics`) and the least-squares slope along the flume.
+
+``--kicks 0`` reproduces ``solitary_wave.py``'s seven volume crests, to within the 10 ms sampling.
+Writes ``benchmarks/results/agitated_wave_<tag>.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxmps  # noqa: E402
+from jaxmps import flume as fl, stability  # noqa: E402
+from jaxmps.probes import gauge_window  # noqa: E402
+from jaxmps.state import Kind, status_message  # noqa: E402
+
+from _util import commit, write_json  # noqa: E402  (the script's own folder is on sys.path)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+GAUGES = np.arange(1.0, 4.01, 0.5)  # m
+
+
+def run_one(H: float, kick: float, seed: int, every: int, dx: float, keys: dict) -> dict:
+    """One wave: the crest error (fraction of H) at each gauge, its slope (per m) and the
+    agitation ahead of the wave (m/s)."""
+    case = jaxmps.make_case("solitary_wave", dx=dx, model="ip1", H=H, flume_length=6.0,
+                            gauges=tuple(GAUGES), **keys)
+    l0, h = case.cfg.l0, case.settings["depth_built"]
+    s, prm = case.state, case.params
+    fluid = np.asarray(s.kind) == Kind.FLUID
+    chunk = stability.damped_chunk(case.cfg, case.model, every)
+    sigma = fl.VOLUME_GAUGE_SIGMA * l0
+    x_rest = np.asarray(s.position)[fluid, 0]
+    ref = np.array([l0 * l0 * gauge_window(x_rest, xg, sigma).sum() for xg in GAUGES])
+    t_end = fl.crest_time(GAUGES[-1], H, h) + 0.3
+    rng = np.random.default_rng(seed)
+    t, eta, agitation = [], [], []
+    t0 = time.perf_counter()
+    for _ in range(int(round(t_end / (every * float(prm.dt))))):
+        s = chunk(s, prm, 1.0, jnp.asarray(fluid)[:, None])
+        if kick > 0:
+            du = rng.normal(0.0, kick, size=(s.capacity, 2)) * fluid[:, None]
+            s = s.replace(velocity=s.velocity + jnp.asarray(du, dtype=s.velocity.dtype))
+        p, u = np.asarray(s.position), np.asarray(s.velocity)
+        t.append(float(s.time))
+        eta.append([l0 * l0 * gauge_window(p[fluid, 0], xg, sigma).sum() for xg in GAUGES])
+        ahead = fluid & (p[:, 0] > 4.6) & (p[:, 0] < 5.8) & (p[:, 1] < h - 3 * l0)
+        agitation.append(float(np.sqrt(np.mean(np.sum(u[ahead] ** 2, axis=1)))))
+    if int(s.status):
+        raise SystemExit(f"H={H} kick={kick}: the run set status bits "
+                         f"{status_message(int(s.status))}")
+    t, eta, agitation = np.array(t), np.array(eta) - ref, np.array(agitation)
+    crest = [float(fl.profile_metrics(t, eta[:, i], H, h)["crest_error"]) for i in range(len(GAUGES))]
+    return {"H": H, "kick": kick, "seed": seed, "every": every, "dx": dx, "keys": keys,
+            "crest_error": crest, "crest_per_m": float(np.polyfit(GAUGES, crest, 1)[0]),
+            "agitation": {str(tt): float(agitation[np.argmin(np.abs(t - tt))]) for tt in (1.0, 2.0, 3.0)},
+            "wall_s": time.perf_counter() - t0}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--H", type=float, default=0.07, help="wave height, m")
+    ap.add_argument("--kicks", type=float, nargs="+", default=[0.0, 0.015, 0.025],
+                    help="kick rms per component, m/s, one run each")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--every", type=int, default=10, help="steps between kicks (and gauge samples)")
+    ap.add_argument("--dx", type=float, default=0.01)
+    ap.add_argument("--set", nargs="*", default=["grad_correction=1", "p_art=10"],
+                    help="case keys (default: the corrected gradient, P_a = 10 Pa)")
+    ap.add_argument("--tag", default="default")
+    a = ap.parse_args(argv)
+    keys = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.set)}
+    rows = [run_one(a.H, k, a.seed, a.every, a.dx, keys) for k in a.kicks]
+    print(f"| kick (mm/s per {a.every} steps) | bulk ahead at 1 / 2 / 3 s (mm/s) | volume crest at "
+          + ", ".join(f"{x:g}" for x in GAUGES) + " m (%) | slope (% of H per m) |")
+    print("|---|---|---|---|")
+    for r in rows:
+        ag = " / ".join(f"{1e3 * v:.1f}" for v in r["agitation"].values())
+        cr = " ".join(f"{100 * c:+.1f}" for c in r["crest_error"])
+        print(f"| {1e3 * r['kick']:.0f} | {ag} | {cr} | {100 * r['crest_per_m']:+.2f} |")
+    out = os.path.join(HERE, "results", f"agitated_wave_{a.tag}.json")
+    write_json(out, {"commit": commit(), "host": platform.node(), "jax": jax.__version__,
+                     "argv": sys.argv[1:], "runs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

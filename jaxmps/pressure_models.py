@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from . import operators as ops
 from .config import StaticConfig
 from .params import Params
+from .shifting import concentration_gradient
 from .strategy import Strategy
 
 
@@ -117,7 +118,8 @@ class PressureModel(Strategy):
         w_hat = ops.weight(ctx.pairs, cfg.hat_kernel * cfg.l0, ctx.w_grad > 0)
         p_hat = ops.neighbour_min(w_hat, ctx.pairs.idx, p)
         g = ops.gradient(ctx.pairs, ctx.w_grad, p, cfg.n0_grad, dim=cfg.dim)
-        one = (cfg.dim / cfg.n0_hat) * ops.pair_sum(w_hat / ctx.pairs.r**2, ctx.pairs)
+        # the one-body sum d/n0 sum_j r w / r^2 is the MPS gradient of a unit field
+        one = concentration_gradient(ctx.pairs, w_hat, cfg.n0_hat, cfg.dim)
         return corrected_gradient(ctx, g + (theta * (p - p_hat))[:, None] * one)
 
     def pair_pressure(self, ctx: StepContext, p: jax.Array) -> jax.Array:

@@ -12,8 +12,8 @@ NumPy generator on the host between jitted chunks (``jaxmps.stability.damped_chu
 damping), so runs are reproducible. Measured:
 
 - the bulk's rms speed ahead of the wave (4.6 < x < 5.8 m, z < h - 3 dx), at 1, 2 and 3 s;
-- the volume gauge at 1, 1.5, ..., 4 m, from the positions every chunk, with the probe's own window
-  (:func:`jaxmps.probes.gauge_window`, σ = 1.5 dx);
+- the volume gauge at 1, 1.5, ..., 4 m after every chunk: the case's own ``volume_<i>`` probes
+  (:class:`jaxmps.probes.VolumeGauge`, σ = 1.5 dx) evaluated on the state;
 - its crest error (:func:`jaxmps.flume.profile_metrics`) and the least-squares slope along the flume.
 
 ``--kicks 0`` reproduces ``solitary_wave.py``'s seven volume crests, to within the 10 ms sampling.
@@ -36,7 +36,6 @@ import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
 from jaxmps import flume as fl, stability  # noqa: E402
-from jaxmps.probes import gauge_window  # noqa: E402
 from jaxmps.state import Kind, status_message  # noqa: E402
 
 from _util import commit, write_json  # noqa: E402  (the script's own folder is on sys.path)
@@ -53,28 +52,29 @@ def run_one(H: float, kick: float, seed: int, every: int, dx: float, keys: dict)
     l0, h = case.cfg.l0, case.settings["depth_built"]
     s, prm = case.state, case.params
     fluid = np.asarray(s.kind) == Kind.FLUID
+    fluid_rows = jnp.asarray(fluid)[:, None]
     chunk = stability.damped_chunk(case.cfg, case.model, every)
-    sigma = fl.VOLUME_GAUGE_SIGMA * l0
-    x_rest = np.asarray(s.position)[fluid, 0]
-    ref = np.array([l0 * l0 * gauge_window(x_rest, xg, sigma).sum() for xg in GAUGES])
+    probes = {p.name: p for p in case.probes}
+    gauges = [probes[f"volume_{i}"] for i in range(1, len(GAUGES) + 1)]  # in the order of GAUGES
+    read = jax.jit(lambda st: jnp.stack([g(st, case.cfg) for g in gauges]))
     t_end = fl.crest_time(GAUGES[-1], H, h) + 0.3
     rng = np.random.default_rng(seed)
     t, eta, agitation = [], [], []
     t0 = time.perf_counter()
     for _ in range(int(round(t_end / (every * float(prm.dt))))):
-        s = chunk(s, prm, 1.0, jnp.asarray(fluid)[:, None])
+        s = chunk(s, prm, 1.0, fluid_rows)
         if kick > 0:
             du = rng.normal(0.0, kick, size=(s.capacity, 2)) * fluid[:, None]
             s = s.replace(velocity=s.velocity + jnp.asarray(du, dtype=s.velocity.dtype))
         p, u = np.asarray(s.position), np.asarray(s.velocity)
         t.append(float(s.time))
-        eta.append([l0 * l0 * gauge_window(p[fluid, 0], xg, sigma).sum() for xg in GAUGES])
+        eta.append(np.asarray(read(s)))
         ahead = fluid & (p[:, 0] > 4.6) & (p[:, 0] < 5.8) & (p[:, 1] < h - 3 * l0)
         agitation.append(float(np.sqrt(np.mean(np.sum(u[ahead] ** 2, axis=1)))))
     if int(s.status):
         raise SystemExit(f"H={H} kick={kick}: the run set status bits "
                          f"{status_message(int(s.status))}")
-    t, eta, agitation = np.array(t), np.array(eta) - ref, np.array(agitation)
+    t, eta, agitation = np.array(t), np.array(eta), np.array(agitation)
     crest = [float(fl.profile_metrics(t, eta[:, i], H, h)["crest_error"]) for i in range(len(GAUGES))]
     return {"H": H, "kick": kick, "seed": seed, "every": every, "dx": dx, "keys": keys,
             "crest_error": crest, "crest_per_m": float(np.polyfit(GAUGES, crest, 1)[0]),

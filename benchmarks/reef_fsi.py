@@ -8,6 +8,11 @@ coupling). Writes ``reef_fsi.json`` and the figures ``fig5_structure_pressure.pn
     python benchmarks/reef_fsi.py                       # dx 0.02, dt 2e-3 (BP 1e-3), 5.5 s, 5 heights
     python benchmarks/reef_fsi.py --couplings study --models bp,ip1 --out benchmarks/results/reef_study
     python benchmarks/reef_fsi.py --plot-only benchmarks/results/reef_fsi   # figures from saved npz
+    python benchmarks/reef_fsi.py --set paddle_law=goring   # the paddle law of the 2026-12-14 table
+
+``--set KEY=VALUE`` passes any ``reef_fsi`` case key (``jaxmps cases --keys reef_fsi``) to every run. They are
+stored in each npz, and a saved result made with other keys is refused, not reused (``--force``
+reruns it, or choose another ``--out``).
 
 Partial results are saved after every (model, coupling) as ``<model>_<coupling>.npz``.
 """
@@ -30,6 +35,9 @@ def run(args):
     jax.config.update("jax_enable_x64", True)
     import jaxmps
     from jaxmps.ensemble import ensemble, grid
+    from _util import parse_set
+
+    extra = parse_set(args.set)
 
     os.makedirs(args.out, exist_ok=True)
     heights = [float(h) for h in args.heights.split(",")]
@@ -39,10 +47,16 @@ def run(args):
         for coupling in args.couplings.split(","):
             path = os.path.join(args.out, f"{model}_{coupling}.npz")
             if os.path.exists(path) and not args.force:
+                with np.load(path) as saved:
+                    made_with = json.loads(str(saved["settings"])) if "settings" in saved else {}
+                if made_with != extra:
+                    raise SystemExit(f"{path} was made with --set {made_with or 'nothing'}, not "
+                                     f"{extra or 'nothing'}: pass --force to rerun it, or another --out")
                 print(f"{path} exists, skipped", flush=True)
                 continue
             case = jaxmps.make_case("reef_fsi", dx=args.dx, dt=dt, model=model,
-                                    coupling=coupling, H=max(heights), solid_dx=args.solid_dx)
+                                    coupling=coupling, H=max(heights), solid_dx=args.solid_dx,
+                                    **extra)
             batch, coords = grid(case.params, paddle_H=heights)
             t0 = time.time()
             out = ensemble(case, batch, n_steps, chunk=50)
@@ -50,7 +64,7 @@ def run(args):
             wall = time.time() - t0
             print(f"{model} {coupling}: {len(heights)} heights x {n_steps} steps in {wall:.0f} s "
                   f"(status {out['status'][:, -1].tolist()})", flush=True)
-            np.savez(path, heights=np.asarray(heights), wall_s=wall,
+            np.savez(path, heights=np.asarray(heights), wall_s=wall, settings=json.dumps(extra),
                      Pw_z=np.asarray(case.settings["Pw_z"]), Ps_z=np.asarray(case.settings["Ps_z"]),
                      base=case.settings["structure_base"], n_particles=case.n_particles,
                      **{k: out[k] for k in ("time", "Fw", "Fs", "structure_pressure",
@@ -185,6 +199,8 @@ def main(argv=None):
     ap.add_argument("--couplings", default="conservative,study")
     ap.add_argument("--out", default="benchmarks/results/reef_fsi")
     ap.add_argument("--force", action="store_true", help="rerun existing npz results")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="reef_fsi case keys for every run, e.g. paddle_law=goring grad_correction=1")
     ap.add_argument("--plot-only", metavar="DIR", help="summarize and plot saved results")
     args = ap.parse_args(argv)
     out_dir = args.plot_only or args.out

@@ -19,7 +19,7 @@ Each variant is ``model[:key=value,key=value]`` (case keys). Writes
 ``stroke`` law with A = 0.1 mm), for 3.6 s (≈ 7 min at dx 0.01 in the 6 m flume). It reports the
 volume gauge at 2 m (max |eta| per 0.2 s of the 0.05 s average) and what that noise does to the
 crest and fitted-height readings of the five target heights (:func:`jaxmps.flume.noise_bias`,
-a piece every 10 ms from 1.2 s on).
+a piece every 10 ms from 1.2 s on; ``--theory``: Rayleigh's wave, the default law's, or Boussinesq's).
 
     python benchmarks/still_water.py --damp 60 --t-end 0.6 --variants ip1:grad_correction=1,p_art=0
 
@@ -139,8 +139,10 @@ def run_damped(spec: str, gamma: float, dx: float, dt: float, t_end: float) -> d
             "growth_per_s": float(np.log(rms[-1] / rms[i0]) / (t[-1] - t[i0]))}
 
 
-def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6) -> dict:
-    """The flume with the paddle held: the 2 m volume gauge and its effect on wave readings."""
+def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6,
+              theory: str = "rayleigh") -> dict:
+    """The flume with the paddle held: the 2 m volume gauge and its effect on wave readings of
+    the solitary wave of ``theory`` (the default ``rayleigh`` law's)."""
     model, kw = parse_variant(spec)
     case = jaxmps.make_case("solitary_wave", model=model, **{
         "dx": dx, "dt": dt, "paddle_law": "stroke", "A": 1e-4, "t0": 1.0, "flume_length": length,
@@ -152,10 +154,12 @@ def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6
     sm = flume.smooth(t, eta, 0.05)
     windows = [float(np.max(np.abs(sm[(t >= a) & (t < a + 0.2)]))) for a in np.arange(0, t_end - 1e-9, 0.2)]
     h = case.settings["depth_built"]
-    bias = {str(H): flume.noise_bias(t, eta, H, h, t_from=1.2, every=0.01) for H in HEIGHTS}
+    bias = {str(H): flume.noise_bias(t, eta, H, h, t_from=1.2, every=0.01, theory=theory)
+            for H in HEIGHTS}
     keep = max(1, len(t) // 2000)
     return {"variant": spec, "model": model, "keys": kw, "flume_length": length,
-            "n_particles": case.n_particles, "wall_s": wall, "max_abs_eta_per_0.2s": windows,
+            "n_particles": case.n_particles, "wall_s": wall, "theory": theory,
+            "max_abs_eta_per_0.2s": windows,
             "rms_after_1.2s": float(np.std(eta[t > 1.2])), "noise_bias": bias,
             "t": t[::keep].tolist(), "eta": eta[::keep].tolist()}
 
@@ -164,12 +168,14 @@ def flume_markdown(r) -> str:
     out = [f"{r['variant']}, {r['flume_length']:g} m flume, 2 m volume gauge: max |eta| per 0.2 s "
            + " ".join(f"{1e3 * v:.2f}" for v in r["max_abs_eta_per_0.2s"])
            + f" mm; rms after 1.2 s {1e3 * r['rms_after_1.2s']:.2f} mm",
-           "| H (m) | pieces | crest with noise: mean (range) | fitted with noise: mean (range) |",
-           "|---|---|---|---|"]
+           "| H (m) | pieces | crest with noise: mean (range) | fitted with noise: mean (range) "
+           "| pieces off by > 5 %: crest, fitted |",
+           "|---|---|---|---|---|"]
     for H, b in r["noise_bias"].items():
         out.append(f"| {float(H):.3f} | {b['pieces']} | {100 * b['crest_mean']:+.1f} % "
                    f"({100 * b['crest_min']:+.1f} … {100 * b['crest_max']:+.1f}) | "
-                   f"{100 * b['fit_mean']:+.1f} % ({100 * b['fit_min']:+.1f} … {100 * b['fit_max']:+.1f}) |")
+                   f"{100 * b['fit_mean']:+.1f} % ({100 * b['fit_min']:+.1f} … {100 * b['fit_max']:+.1f}) | "
+                   f"{100 * b.get('crest_miss', float('nan')):.0f} %, {100 * b.get('fit_miss', float('nan')):.0f} % |")
     return "\n".join(out)
 
 
@@ -209,11 +215,14 @@ def main(argv=None) -> int:
                          "noise an inertial instability?)")
     ap.add_argument("--flume", type=float, default=None,
                     help="flume length, m: the solitary_wave flume with the paddle held instead of the tank")
+    ap.add_argument("--theory", default="rayleigh", choices=("rayleigh", "boussinesq"),
+                    help="--flume: the solitary wave whose readings the noise is added to (rayleigh: "
+                         "the default paddle law's; boussinesq: goring's)")
     args = ap.parse_args(argv)
     if args.flume is not None:
         rows = []
         for spec in args.variants:
-            rows.append(run_flume(spec, args.flume, args.dx, args.dt))
+            rows.append(run_flume(spec, args.flume, args.dx, args.dt, theory=args.theory))
             print(flume_markdown(rows[-1]), flush=True)
         _write(args, "still_water_flume", rows)
         return 0

@@ -610,23 +610,28 @@ def celerity_fit(t: np.ndarray, traces, xs, H: float, h: float, g: float = G,
 
 
 def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = G,
-               t_from: float = 0.0, every: float = 0.0) -> dict[str, float]:
+               t_from: float = 0.0, every: float = 0.0, theory: str = "boussinesq",
+               miss: float = 0.05) -> dict[str, float]:
     """What a gauge's own still-water noise does to the crest and fitted readings of a wave of
-    height H (m) on depth h (m): the exact wave H sech^2((t - t_c)/tau) (tau = 1/(kc), t_c
-    mid-window) plus each 4 tau-long piece of ``noise`` (m, on the uniform times ``t``, s) that
-    starts at or after ``t_from`` (s), one piece every ``every`` seconds (0: every sample), read
-    by :func:`crest` and :func:`fit_height` as the runs are.
+    height H (m) on depth h (m): the exact wave H sech^2((t - t_c)/tau) (tau = 1/(kc) with the k
+    of ``theory``, the wave the paddle law aims at; t_c mid-window) plus each 4 tau-long piece of
+    ``noise`` (m, on the uniform times ``t``, s) that starts at or after ``t_from`` (s), one piece
+    every ``every`` seconds (0: every sample), read by :func:`crest` and :func:`fit_height` as the
+    runs are.
 
     Returns:
       dict with ``pieces`` (count), ``crest_mean``, ``crest_min``, ``crest_max`` and ``fit_mean``,
-      ``fit_min``, ``fit_max`` (relative errors, e.g. +0.05 = 5 % high), and ``crest_clean``,
-      the crest reading's error without noise (the moving average's own lowering).
+      ``fit_min``, ``fit_max`` (relative errors, e.g. +0.05 = 5 % high), ``crest_miss`` and
+      ``fit_miss`` (the fraction of pieces whose reading is off by more than ``miss``, relative),
+      and ``crest_clean``, the crest reading's error without noise (the moving average's own
+      lowering). Neighbouring pieces overlap: the fractions are of pieces, not of independent
+      samples of the noise.
 
     Raises:
       ValueError: the record after ``t_from`` is shorter than 4 tau.
     """
     t, noise = np.asarray(t, float), np.asarray(noise, float)
-    k, c, _, _ = solitary_constants(H, h, g)
+    k, c, _, _ = solitary_constants(H, h, g, theory)
     tau = 1.0 / (k * c)
     dt = t[1] - t[0]
     tt = np.arange(0.0, 4.0 * tau + 0.5 * dt, dt)
@@ -639,10 +644,12 @@ def noise_bias(t: np.ndarray, noise: np.ndarray, H: float, h: float, g: float = 
                          f"{4 * tau:.3g} s, the window of a wave of H = {H:g} m")
     pieces = [wave + noise[i:i + len(tt)] for i in starts]
     cr = np.array([crest(tt, y, tau=tau)["height"] for y in pieces]) / H - 1
-    fit = np.array([fit_height(tt, y, H, h, tc, g)["height"] for y in pieces]) / H - 1
+    fit = np.array([fit_height(tt, y, H, h, tc, g, theory)["height"] for y in pieces]) / H - 1
     return {"pieces": len(cr), "crest_mean": float(cr.mean()), "crest_min": float(cr.min()),
             "crest_max": float(cr.max()), "fit_mean": float(fit.mean()),
             "fit_min": float(fit.min()), "fit_max": float(fit.max()),
+            "crest_miss": float(np.mean(np.abs(cr) > miss)),
+            "fit_miss": float(np.mean(np.abs(fit) > miss)),
             "crest_clean": crest(tt, wave, tau=tau)["height"] / H - 1}
 
 

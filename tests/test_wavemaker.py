@@ -187,6 +187,12 @@ def test_noise_bias_of_the_crest_reading():
     assert noisy["crest_mean"] > quiet["crest_clean"] + 0.03
     assert abs(noisy["fit_mean"]) < 0.5 * noisy["crest_mean"]
     assert noisy["crest_min"] < noisy["crest_mean"] < noisy["crest_max"]
+    assert quiet["crest_miss"] == 0.0 and quiet["fit_miss"] == 0.0
+    assert 0.0 < noisy["crest_miss"] <= 1.0 and noisy["fit_miss"] < noisy["crest_miss"]
+    # Rayleigh's wave is wider: its window (4 tau) holds more samples, so fewer pieces fit
+    wide = flume.noise_bias(t, np.zeros_like(t), H, h, theory="rayleigh")
+    assert wide["pieces"] < flume.noise_bias(t, np.zeros_like(t), H, h)["pieces"]
+    assert abs(wide["fit_mean"]) < 1e-3 and -0.01 < wide["crest_clean"] < 0.0
     with pytest.raises(ValueError, match="shorter than 4 tau"):
         flume.noise_bias(t[:20], np.zeros(20), H, h)
 

@@ -51,7 +51,8 @@ def one(spec: str, dx: float, dt: float, gamma: float, t_settle: float, n_iter: 
     mode = stability.leading_mode(case, s, n_iter)
     shape = stability.mode_shape(mode, case.cfg.l0)
     g = float(np.hypot(float(case.params.gx), float(case.params.gz)))
-    est = (stability.rows_sliding_estimate(case.cfg.re_grad, case.cfg.l0, g,
+    # the one-body term's own radius (re_hat) where it has one: that kernel is what buckles
+    est = (stability.rows_sliding_estimate(case.cfg.hat_kernel or case.cfg.re_grad, case.cfg.l0, g,
                                            float(case.params.p_hat_weight))["rate"]
            if case.cfg.lattice == "square" else float("nan"))
     return {"variant": spec, "dx": dx, "dt": float(case.params.dt), "rate_per_s": mode["rate"],

@@ -345,14 +345,15 @@ def ensemble(paths, gauge="vol"):
                          "celerity_fit_error": multi.get("celerity_error", nan),
                          "celerity_fit_se": multi.get("celerity_se", nan) / multi.get("celerity_theory", nan)
                          if multi else nan,
-                         "reference_error": r.get("reference", {}).get("celerity_error", nan)})
+                         "reference_error": r.get("reference", {}).get("celerity_error", nan),
+                         "noise_ahead_mm": 1e3 * m["noise_ahead"], "noise_crest_mm": 1e3 * m["noise_crest"]})
             mean_a.append(a)
             mean_b.append(b)
         mm = _gauge_metrics(grid, np.mean(mean_a, 0), np.mean(mean_b, 0), x_b, H, h, flume,
                             LAWS[law].theory)
         stat = {k: (float(np.mean([r[k] for r in rows])), float(np.std([r[k] for r in rows], ddof=1)))
                 for k in ("crest_error", "fit_error", "celerity_error", "lag_a_ms", "lag_b_ms",
-                          "celerity_fit_error", "reference_error")}
+                          "celerity_fit_error", "reference_error", "noise_ahead_mm", "noise_crest_mm")}
         out.append({"model": model, "law": law, "H": H, "dx": dx, "flume_length": flume, "x_b": x_b,
                     "gauge": gauge, "runs": rows, "mean_sd": stat,
                     "mean_trace": {"crest_error": mm["crest_error"], "fit_error": mm["crest_fit_error"],
@@ -365,9 +366,11 @@ def ensemble(paths, gauge="vol"):
                   f"{100 * r['fit_error']:+5.1f} / {100 * r['celerity_error']:+5.1f}   "
                   f"{r['lag_a_ms']:+6.1f} {r['lag_b_ms']:+6.1f}   {r['gauges']} gauges "
                   f"{100 * r['celerity_fit_error']:+5.1f} ± {100 * r['celerity_fit_se']:.1f}, "
-                  f"reference {100 * r['reference_error']:+5.1f}")
+                  f"reference {100 * r['reference_error']:+5.1f}   noise ahead / across the crest "
+                  f"{r['noise_ahead_mm']:.2f} / {r['noise_crest_mm']:.2f} mm")
         print("  mean ± sd of the runs"
-              + "".join(f"  {k} {s[0] * (1 if 'lag' in k else 100):+.1f} ± {s[1] * (1 if 'lag' in k else 100):.1f}"
+              + "".join(f"  {k} {s[0] * (1 if k.endswith(('_ms', '_mm')) else 100):+.{2 if k.endswith('_mm') else 1}f}"
+                        f" ± {s[1] * (1 if k.endswith(('_ms', '_mm')) else 100):.{2 if k.endswith('_mm') else 1}f}"
                         for k, s in stat.items()))
         print(f"  the mean trace: {100 * mm['crest_error']:+.1f} / {100 * mm['crest_fit_error']:+.1f} / "
               f"{100 * mm['celerity_error']:+.1f} %")

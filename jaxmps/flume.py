@@ -537,7 +537,12 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
       |t - t_crest| <= 3/(kc) (the analytic wave aligned by its crest) and ``rms_over_H``;
       ``tail`` (m): max |eta| (0.05 s moving average) from t_crest + 3/(kc) (where the analytic
       wave is below 1 % of H) to ``tail_end`` (default 1 s later; end it before a reflection
-      arrives), the dispersive tail behind the wave, and ``tail_over_H``.
+      arrives), the dispersive tail behind the wave, and ``tail_over_H``; ``noise_ahead`` and
+      ``noise_crest`` (m): the residual eta - A sech^2((t - t_a)/tau(A)) from the fitted wave, rms
+      over 5 to 3 tau(A) ahead of it (where the wave is below 1 % of A: the water the wave runs
+      into) and, for its fast part (the residual minus its tau(A)/2 moving average), across the
+      crest |t - t_a| < tau(A). Their ratio says whether a crest reading's noise was there before
+      the wave or came with it. nan where a window holds no sample.
     """
     k, c, _, _ = solitary_constants(H, h, g, theory)
     tau = 1.0 / (k * c)
@@ -549,10 +554,21 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
     tail_win = (t > a["time"] + 3 * tau) & (t < tail_end)
     tail = float(np.max(np.abs(smooth(t, eta, 0.05)[tail_win]))) if np.any(tail_win) else float("nan")
     fit = fit_height(t, eta, H, h, a["time"], g, theory)
+    ka, ca, _, _ = solitary_constants(fit["height"], h, g, theory)
+    tau_a = 1.0 / (ka * ca)
+    res = eta - fit["height"] / np.cosh((t - fit["time"]) / tau_a) ** 2
+    fast = res - smooth(t, res, 0.5 * tau_a)
+    lead = (t >= fit["time"] - 5 * tau_a) & (t <= fit["time"] - 3 * tau_a)
+    top = np.abs(t - fit["time"]) < tau_a
+
+    def rms_of(x, w):
+        return float(np.sqrt(np.mean(x[w] ** 2))) if np.any(w) else float("nan")
+
     return {"crest": a["height"], "crest_raw": a["height_raw"], "crest_error": a["height"] / H - 1,
             "crest_fit": fit["height"], "crest_fit_error": fit["height"] / H - 1,
             "crest_time": a["time"], "rms": rms, "rms_over_H": rms / H, "tail": tail,
-            "tail_over_H": tail / H}
+            "tail_over_H": tail / H, "noise_ahead": rms_of(res, lead),
+            "noise_crest": rms_of(fast, top)}
 
 
 def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,

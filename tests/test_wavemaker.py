@@ -164,6 +164,30 @@ def test_traces_are_read_against_the_paddle_laws_own_wave():
     assert mb["rms_over_H"] > 0.03 and mb["crest_fit_error"] > 0.01, mb
 
 
+def test_noise_ahead_of_and_across_the_crest():
+    """``noise_ahead`` / ``noise_crest`` of :func:`flume.profile_metrics` on an exact Rayleigh wave
+    (H = 0.035 m, 5 ms samples, the stored traces' rate): ~0 without noise; an 8 Hz ripple of
+    amplitude a = 0.5 mm riding only on the crest (|t - t_c| < 1.5 tau) reads a / sqrt(2) across
+    the crest, to the tau/2 moving average's sidelobe (1.6 periods of 8 Hz: +12 %), and nothing
+    ahead; the same ripple everywhere reads a / sqrt(2) ahead as well."""
+    H = 0.035
+    k, c, _, _ = solitary_constants(H, h, G, "rayleigh")
+    tau = 1.0 / (k * c)
+    t = np.arange(0.0, 6.0, 5e-3)
+    tc = 3.0
+    wave = H / np.cosh((t - tc) / tau) ** 2
+    quiet = flume.profile_metrics(t, wave, H, h, theory="rayleigh")
+    assert quiet["noise_ahead"] < 2e-6 and quiet["noise_crest"] < 2e-5, quiet
+    a = 5e-4
+    ripple = a * np.sin(2 * np.pi * 8.0 * t)
+    on_crest = flume.profile_metrics(t, wave + ripple * (np.abs(t - tc) < 1.5 * tau), H, h,
+                                     theory="rayleigh")
+    assert on_crest["noise_crest"] == pytest.approx(a / np.sqrt(2), rel=0.2), on_crest
+    assert on_crest["noise_ahead"] < 0.05 * a, on_crest
+    everywhere = flume.profile_metrics(t, wave + ripple, H, h, theory="rayleigh")
+    assert everywhere["noise_ahead"] == pytest.approx(a / np.sqrt(2), rel=0.1), everywhere
+
+
 def test_noise_bias_of_the_crest_reading():
     """``flume.noise_bias``: without noise every piece reads the clean wave (crest lowered only by
     its moving average, the fit exact to its grid); with white noise of 0.1 H the maximum reads

@@ -19,7 +19,9 @@ Each variant is ``model[:key=value,key=value]`` (case keys). Writes
 ``stroke`` law with A = 0.1 mm), for 3.6 s (≈ 7 min at dx 0.01 in the 6 m flume). It reports the
 volume gauge at 2 m (max |eta| per 0.2 s of the 0.05 s average) and what that noise does to the
 crest and fitted-height readings of the five target heights (:func:`jaxmps.flume.noise_bias`,
-a piece every 10 ms from 1.2 s on; ``--theory``: Rayleigh's wave, the default law's, or Boussinesq's).
+a piece every 10 ms from 1.2 s on; ``--theory``: Rayleigh's wave, the default law's, or Boussinesq's),
+and the record's rms and fast part in the window each crest would occupy at 2 m (:func:`crest_windows`).
+``--read JSON`` prints those tables again from a saved result.
 
     python benchmarks/still_water.py --damp 60 --t-end 0.6 --variants ip1:grad_correction=1,p_art=0
 
@@ -30,6 +32,7 @@ rate measures s (see :func:`run_damped`).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -158,10 +161,30 @@ def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6
             for H in HEIGHTS}
     keep = max(1, len(t) // 2000)
     return {"variant": spec, "model": model, "keys": kw, "flume_length": length,
-            "n_particles": case.n_particles, "wall_s": wall, "theory": theory,
+            "n_particles": case.n_particles, "wall_s": wall, "theory": theory, "depth": h,
             "max_abs_eta_per_0.2s": windows,
             "rms_after_1.2s": float(np.std(eta[t > 1.2])), "noise_bias": bias,
             "t": t[::keep].tolist(), "eta": eta[::keep].tolist()}
+
+
+def crest_windows(t, eta, h: float, theory: str = "rayleigh") -> dict:
+    """The held-paddle gauge record in the window each target wave's crest would occupy at 2 m
+    (|t - t_c| < tau, t_c = :func:`jaxmps.flume.crest_time` of the law's theory): its rms, the rms
+    of its fast part (the record minus its tau/2 moving average, as ``noise_crest`` of
+    :func:`jaxmps.flume.profile_metrics` reads the wave runs), and its rms 5 to 3 tau earlier
+    (as ``noise_ahead``). m, per height; t in s, eta in m, h in m."""
+    from jaxmps.wavemaker import solitary_constants
+
+    t, eta = np.asarray(t, float), np.asarray(eta, float)
+    out = {}
+    for H in HEIGHTS:
+        k, c, _, _ = solitary_constants(H, h, flume.G, theory)
+        tau, tc = 1.0 / (k * c), flume.crest_time(2.0, H, h, theory=theory)
+        fast = eta - flume.smooth(t, eta, 0.5 * tau)
+        w, lead = np.abs(t - tc) < tau, (t >= tc - 5 * tau) & (t <= tc - 3 * tau)
+        rms = lambda x, m: float(np.sqrt(np.mean(x[m] ** 2))) if np.any(m) else float("nan")  # noqa: E731
+        out[str(H)] = {"crest_time": tc, "rms": rms(eta, w), "fast": rms(fast, w), "earlier": rms(eta, lead)}
+    return out
 
 
 def flume_markdown(r) -> str:
@@ -176,6 +199,11 @@ def flume_markdown(r) -> str:
                    f"({100 * b['crest_min']:+.1f} … {100 * b['crest_max']:+.1f}) | "
                    f"{100 * b['fit_mean']:+.1f} % ({100 * b['fit_min']:+.1f} … {100 * b['fit_max']:+.1f}) | "
                    f"{100 * b.get('crest_miss', float('nan')):.0f} %, {100 * b.get('fit_miss', float('nan')):.0f} % |")
+    cw = crest_windows(r["t"], r["eta"], r.get("depth", 0.2), r.get("theory", "boussinesq"))
+    out += ["", "| H (m) | crest at 2 m (s) | record across the crest's window: rms / fast part | 5-3 tau earlier |",
+            "|---|---|---|---|"]
+    out += [f"| {float(H):.3f} | {w['crest_time']:.2f} | {1e3 * w['rms']:.2f} / {1e3 * w['fast']:.2f} mm | "
+            f"{1e3 * w['earlier']:.2f} mm |" for H, w in cw.items()]
     return "\n".join(out)
 
 
@@ -218,7 +246,13 @@ def main(argv=None) -> int:
     ap.add_argument("--theory", default="rayleigh", choices=("rayleigh", "boussinesq"),
                     help="--flume: the solitary wave whose readings the noise is added to (rayleigh: "
                          "the default paddle law's; boussinesq: goring's)")
+    ap.add_argument("--read", metavar="JSON", help="print the tables of a saved --flume result")
     args = ap.parse_args(argv)
+    if args.read:
+        with open(args.read) as f:
+            for r in json.load(f)["runs"]:
+                print(flume_markdown(r))
+        return 0
     if args.flume is not None:
         rows = []
         for spec in args.variants:

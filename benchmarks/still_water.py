@@ -176,13 +176,16 @@ def crest_windows(t, eta, h: float, theory: str = "rayleigh") -> dict:
     from jaxmps.wavemaker import solitary_constants
 
     t, eta = np.asarray(t, float), np.asarray(eta, float)
+
+    def rms(x, m):
+        return float(np.sqrt(np.mean(x[m] ** 2))) if np.any(m) else float("nan")
+
     out = {}
     for H in HEIGHTS:
         k, c, _, _ = solitary_constants(H, h, flume.G, theory)
         tau, tc = 1.0 / (k * c), flume.crest_time(2.0, H, h, theory=theory)
         fast = eta - flume.smooth(t, eta, 0.5 * tau)
         w, lead = np.abs(t - tc) < tau, (t >= tc - 5 * tau) & (t <= tc - 3 * tau)
-        rms = lambda x, m: float(np.sqrt(np.mean(x[m] ** 2))) if np.any(m) else float("nan")  # noqa: E731
         out[str(H)] = {"crest_time": tc, "rms": rms(eta, w), "fast": rms(fast, w), "earlier": rms(eta, lead)}
     return out
 

@@ -541,8 +541,9 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
       ``noise_crest`` (m): the residual eta - A sech^2((t - t_a)/tau(A)) from the fitted wave, rms
       over 5 to 3 tau(A) ahead of it (where the wave is below 1 % of A: the water the wave runs
       into) and, for its fast part (the residual minus its tau(A)/2 moving average), across the
-      crest |t - t_a| < tau(A). Their ratio says whether a crest reading's noise was there before
-      the wave or came with it. nan where a window holds no sample.
+      crest |t - t_a| < tau(A). The window ahead is earlier in time as well as in place: where
+      the still water's noise grows in time, read a held-paddle record in the same windows
+      (``benchmarks/still_water.py``) before blaming the wave. nan where a window holds no sample.
     """
     k, c, _, _ = solitary_constants(H, h, g, theory)
     tau = 1.0 / (k * c)

@@ -368,9 +368,12 @@ def ensemble(paths, gauge="vol"):
                   f"{100 * r['celerity_fit_error']:+5.1f} ± {100 * r['celerity_fit_se']:.1f}, "
                   f"reference {100 * r['reference_error']:+5.1f}   noise ahead / across the crest "
                   f"{r['noise_ahead_mm']:.2f} / {r['noise_crest_mm']:.2f} mm")
+        def shown(k, v):  # fractions in %, times in ms (0.1), lengths in mm (0.01)
+            scale, digits = (1, 2) if k.endswith("_mm") else (1, 1) if k.endswith("_ms") else (100, 1)
+            return f"{v * scale:.{digits}f}"
+
         print("  mean ± sd of the runs"
-              + "".join(f"  {k} {s[0] * (1 if k.endswith(('_ms', '_mm')) else 100):+.{2 if k.endswith('_mm') else 1}f}"
-                        f" ± {s[1] * (1 if k.endswith(('_ms', '_mm')) else 100):.{2 if k.endswith('_mm') else 1}f}"
+              + "".join(f"  {k} {'+' if s[0] >= 0 else ''}{shown(k, s[0])} ± {shown(k, s[1])}"
                         for k, s in stat.items()))
         print(f"  the mean trace: {100 * mm['crest_error']:+.1f} / {100 * mm['crest_fit_error']:+.1f} / "
               f"{100 * mm['celerity_error']:+.1f} %")

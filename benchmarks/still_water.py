@@ -169,24 +169,18 @@ def run_flume(spec: str, length: float, dx: float, dt: float, t_end: float = 3.6
 
 def crest_windows(t, eta, h: float, theory: str = "rayleigh") -> dict:
     """The held-paddle gauge record in the window each target wave's crest would occupy at 2 m
-    (|t - t_c| < tau, t_c = :func:`jaxmps.flume.crest_time` of the law's theory): its rms, the rms
-    of its fast part (the record minus its tau/2 moving average, as ``noise_crest`` of
-    :func:`jaxmps.flume.profile_metrics` reads the wave runs), and its rms 5 to 3 tau earlier
-    (as ``noise_ahead``). m, per height; t in s, eta in m, h in m."""
+    (|t - t_c| < tau, t_c = :func:`jaxmps.flume.crest_time` of the law's theory), read by
+    :func:`jaxmps.flume.noise_windows` as ``noise_crest`` / ``noise_ahead`` read the wave runs:
+    its rms, the rms of its fast part, and its rms 5 to 3 tau earlier. m, per height; t in s,
+    eta in m, h in m."""
     from jaxmps.wavemaker import solitary_constants
-
-    t, eta = np.asarray(t, float), np.asarray(eta, float)
-
-    def rms(x, m):
-        return float(np.sqrt(np.mean(x[m] ** 2))) if np.any(m) else float("nan")
 
     out = {}
     for H in HEIGHTS:
         k, c, _, _ = solitary_constants(H, h, flume.G, theory)
-        tau, tc = 1.0 / (k * c), flume.crest_time(2.0, H, h, theory=theory)
-        fast = eta - flume.smooth(t, eta, 0.5 * tau)
-        w, lead = np.abs(t - tc) < tau, (t >= tc - 5 * tau) & (t <= tc - 3 * tau)
-        out[str(H)] = {"crest_time": tc, "rms": rms(eta, w), "fast": rms(fast, w), "earlier": rms(eta, lead)}
+        tc = flume.crest_time(2.0, H, h, theory=theory)
+        w = flume.noise_windows(t, eta, tc, 1.0 / (k * c))
+        out[str(H)] = {"crest_time": tc, "rms": w["crest"], "fast": w["crest_fast"], "earlier": w["ahead"]}
     return out
 
 

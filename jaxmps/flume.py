@@ -557,19 +557,29 @@ def profile_metrics(t, eta, H: float, h: float, g: float = G,
     fit = fit_height(t, eta, H, h, a["time"], g, theory)
     ka, ca, _, _ = solitary_constants(fit["height"], h, g, theory)
     tau_a = 1.0 / (ka * ca)
-    res = eta - fit["height"] / np.cosh((t - fit["time"]) / tau_a) ** 2
-    fast = res - smooth(t, res, 0.5 * tau_a)
-    lead = (t >= fit["time"] - 5 * tau_a) & (t <= fit["time"] - 3 * tau_a)
-    top = np.abs(t - fit["time"]) < tau_a
-
-    def rms_of(x, w):
-        return float(np.sqrt(np.mean(x[w] ** 2))) if np.any(w) else float("nan")
-
+    noise = noise_windows(t, eta - fit["height"] / np.cosh((t - fit["time"]) / tau_a) ** 2,
+                          fit["time"], tau_a)
     return {"crest": a["height"], "crest_raw": a["height_raw"], "crest_error": a["height"] / H - 1,
             "crest_fit": fit["height"], "crest_fit_error": fit["height"] / H - 1,
             "crest_time": a["time"], "rms": rms, "rms_over_H": rms / H, "tail": tail,
-            "tail_over_H": tail / H, "noise_ahead": rms_of(res, lead),
-            "noise_crest": rms_of(fast, top)}
+            "tail_over_H": tail / H, "noise_ahead": noise["ahead"],
+            "noise_crest": noise["crest_fast"]}
+
+
+def noise_windows(t: np.ndarray, x: np.ndarray, t_c: float, tau: float) -> dict[str, float]:
+    """rms of a record ``x`` (m, on the uniform times ``t``, s) about a crest at ``t_c`` (s) of
+    time scale ``tau`` (s): ``ahead`` over 5 to 3 tau before it, ``crest`` over |t - t_c| < tau,
+    and ``crest_fast`` of its fast part there (x minus its tau/2 moving average, :func:`smooth`).
+    The windows of ``noise_ahead`` / ``noise_crest`` in :func:`profile_metrics` (x the residual
+    from the fitted wave), also read on still-water records. nan where a window is empty."""
+    t, x = np.asarray(t, float), np.asarray(x, float)
+
+    def rms(v, w):
+        return float(np.sqrt(np.mean(v[w] ** 2))) if np.any(w) else float("nan")
+
+    top = np.abs(t - t_c) < tau
+    return {"ahead": rms(x, (t >= t_c - 5 * tau) & (t <= t_c - 3 * tau)), "crest": rms(x, top),
+            "crest_fast": rms(x - smooth(t, x, 0.5 * tau), top)}
 
 
 def wave_metrics(t, eta_a, eta_b, x_a: float, x_b: float, H: float, h: float,

@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import operators as ops
+from .pressure_models import correction_map
 
 #: solid neighbour radius in units of ds (Kondo's MphElastic sample)
 RE_SOLID = 2.3
@@ -396,7 +397,9 @@ def fluid_load(ctx, pressure_model, p, grad_p, fluid, structure, coupling: str):
       coupling: ``"conservative"``: the pair part of the fluid's gradient with a structure
         neighbour, d/n0 c_ij r_ij w/r^2 (:meth:`PressureModel.pair_pressure`) times the fluid
         particle's volume l0^d, is given to the structure particle, so that the structure
-        receives exactly what the fluid receives from it with the sign flipped. ``"study"``:
+        receives exactly what the fluid receives from it with the sign flipped (with
+        ``grad_correction`` the pair force passes through the fluid row's corrective map M_i,
+        :func:`~jaxmps.pressure_models.correction_map`, as the fluid's own gradient does). ``"study"``:
         each structure particle with a fluid neighbour takes -l0^d <grad p> at its own
         position (the model's gradient, p_hat included), as the study's MPS did.
 
@@ -413,6 +416,11 @@ def fluid_load(ctx, pressure_model, p, grad_p, fluid, structure, coupling: str):
     coef = jnp.where(to_struct, (cfg.dim / cfg.n0_grad) * vol * c * ctx.w_grad / ctx.pairs.r**2,
                      0.0)
     fx, fz = coef * ctx.pairs.rc[0], coef * ctx.pairs.rc[1]
+    M = correction_map(ctx)
+    if M is not None:  # the fluid row feels M_i (pair force): hand the structure the same
+        M = ops.row_part(M, idx.shape[0])
+        fx, fz = (M[:, 0, 0, None] * fx + M[:, 0, 1, None] * fz,
+                  M[:, 1, 0, None] * fx + M[:, 1, 1, None] * fz)
     fw = jnp.stack([jnp.sum(fx), jnp.sum(fz)])
     if coupling == "conservative":
         flat = idx.reshape(-1)

@@ -299,6 +299,19 @@ def corrected_gradient(ctx: StepContext, g: jax.Array) -> jax.Array:
     return ops.corrected(C, g, ctx.prm.grad_correction)
 
 
+def correction_map(ctx: StepContext) -> jax.Array | None:
+    """(N, 2, 2) the linear map M_i of :func:`corrected_gradient`, corrected_gradient(ctx, g)_i
+    = M_i g_i (dimensionless; columns M_i e_x, M_i e_z), or None when the case is built without
+    the correction (M_i = I). The fluid-structure coupling applies it to each pair force, so that
+    a structure receives what the fluid's corrected gradient takes from it."""
+    if not ctx.cfg.grad_correction:
+        return None
+    n = ctx.pairs.n or ctx.pairs.rows
+    cols = [corrected_gradient(ctx, jnp.zeros((n, 2), ctx.pairs.r.dtype).at[:, a].set(1.0))
+            for a in range(2)]
+    return jnp.stack(cols, axis=-1)
+
+
 def centroid_check(ctx: StepContext, flagged: jax.Array) -> jax.Array:
     """(N,) bool: ``flagged`` particles confirmed as free surface by the balance of their
     neighbourhood, the neighbour-centroid test of Khayyer, Gotoh & Shao (2009) [G], and, where

@@ -151,8 +151,10 @@ def ip2_hydrostatic():
     return case, jaxmps.simulate(case, t_end=0.5, every=500).state
 
 
-def _wall_load(case, s, coupling):
-    cfg = case.cfg
+def _wall_context(case, s, cfg=None):
+    """(ctx, fluid, right): the step context of state ``s`` at its positions, the fluid mask and
+    the tank's right wall (all its wall layers) as the 'structure'."""
+    cfg = cfg or case.cfg
     pairs = ops.make_pairs(s.position, s.nbr, s.active)
     fluid = s.active & (s.kind == Kind.FLUID)
     member = s.active & ((s.kind == Kind.FLUID) | (s.kind == Kind.WALL))
@@ -161,6 +163,11 @@ def _wall_load(case, s, coupling):
                       w_pnd=None, w_grad=w_grad, w_lap=None, n_star=s.pnd,
                       velocity_star=s.velocity, member=member)
     right = member & (s.kind == Kind.WALL) & (s.position[:, 0] > 0.5 - 0.5 * cfg.l0)
+    return ctx, fluid, right
+
+
+def _wall_load(case, s, coupling):
+    ctx, fluid, right = _wall_context(case, s)
     grad = case.model.pressure_gradient(ctx, s.pressure)
     force, fw = elastic.fluid_load(ctx, case.model, s.pressure, grad, fluid, right, coupling)
     return np.asarray(jnp.sum(force, axis=0)), np.asarray(fw), right
@@ -182,6 +189,33 @@ def test_conservative_pair_force_equals_wall_pressure_integral(ip2_hydrostatic):
     fs_study, fw_study, _ = _wall_load(case, s, "study")
     assert np.allclose(fw_study, fw)  # the fluid side is the same
     assert fs_study[0] < 0.3 * fw[0]
+
+
+def test_conservative_coupling_passes_the_pair_force_through_the_corrective_map():
+    """With ``grad_correction`` a fluid particle's gradient is M_i (its pair sum): the structure
+    must receive what the fluid feels from it. Pressure on the right wall beside the top rows
+    only (zero everywhere else) makes every fluid gradient exactly its pairs with that wall, so
+    the wall's total conservative load must equal l0^2 sum_fluid grad p of the model itself
+    (without the map it is the uncorrected pair sum, which differs wherever C_i is not the
+    identity: at the surface, at the corners, in a disordered fluid)."""
+    case = jaxmps.make_case("hydrostatic", dx=0.02, model="ip2", grad_correction=1)
+    s = case.state
+    ctx, fluid, right = _wall_context(case, s)
+    # load the wall beside the top rows, where the surface truncates C_i (C_zz ~ 1/2)
+    z_top = jnp.max(jnp.where(fluid, s.position[:, 1], -jnp.inf))
+    near_top = jnp.abs(s.position[:, 1] - z_top) < 3 * case.cfg.l0
+    s = s.replace(pressure=jnp.where(right & near_top, 1000.0, 0.0))
+    grad = case.model.pressure_gradient(ctx, s.pressure)
+    vol = case.cfg.l0**2
+    felt = vol * np.asarray(jnp.sum(jnp.where(fluid[:, None], grad, 0.0), axis=0))
+    force, fw = elastic.fluid_load(ctx, case.model, s.pressure, grad, fluid, right, "conservative")
+    np.testing.assert_allclose(np.asarray(jnp.sum(force, axis=0)), felt, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(fw), felt, rtol=1e-10, atol=1e-9)
+    # the check can fail: the pair sum without the map differs from what the fluid feels
+    plain, _, _ = _wall_context(case, s, case.cfg.replace(grad_correction=False))
+    _, fw_plain = elastic.fluid_load(plain, case.model, s.pressure, grad, fluid, right,
+                                     "conservative")
+    assert np.linalg.norm(np.asarray(fw_plain) - felt) > 0.05 * np.linalg.norm(felt)
 
 
 @pytest.fixture(scope="module")

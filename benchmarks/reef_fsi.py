@@ -27,6 +27,9 @@ import time
 import numpy as np
 
 HEIGHTS = (0.020, 0.035, 0.050, 0.060, 0.070)
+#: window of still water at the structure, s: after the start, before the largest wave
+#: (0.07 m) reaches it (its Fw rises from about 2.1 s at dx 0.02)
+STILL = (1.0, 2.0)
 
 
 def run(args):
@@ -90,6 +93,7 @@ def summarize(out_dir):
             tip = d["tip_displacement"][b][ok, 0]
             p_avg = moving_average(t[ok], d["structure_pressure_avg"][b][ok], 0.1)
             i = int(np.argmax(fw))
+            still = (t[ok] >= STILL[0]) & (t[ok] < STILL[1])
             rows.append({
                 "model": model, "coupling": coupling, "H": float(H),
                 "steps_ok": int(ok.sum()), "status_end": int(d["status"][b][-1]),
@@ -100,6 +104,8 @@ def summarize(out_dir):
                 "Fw_minus_Fs_max": float(np.max(np.abs(fw - fs))),
                 "tip_dx_peak": float(tip.max()), "tip_dx_peak_time": float(t[ok][int(np.argmax(tip))]),
                 "p_structure_avg_peak": float(p_avg.max()),
+                "Fw_std_still": float(np.std(fw[still])) if still.any() else float("nan"),
+                "p_structure_avg_still": float(np.mean(p_avg[still])) if still.any() else float("nan"),
                 "p_structure_raw_peak": float(d["structure_pressure"][b][ok].max()),
                 "wall_s": float(d["wall_s"]), "cg_mean": float(d["cg_iterations"][b][ok].mean()),
             })
@@ -210,11 +216,12 @@ def main(argv=None):
     with open(os.path.join(out_dir, "reef_fsi.json"), "w") as f:
         json.dump({"rows": rows, "argv": sys.argv[1:]}, f, indent=1)
     print(f"{'model':5} {'coupling':12} {'H':>5} {'WH crest':>8} {'Fw peak':>8} {'Fs peak':>8} "
-          f"{'Fw/Fs':>6} {'tip dx mm':>9} {'p avg':>7}")
+          f"{'Fw/Fs':>6} {'tip dx mm':>9} {'Fw sd still':>11} {'p avg still':>11} {'p avg':>7}")
     for r in rows:
         print(f"{r['model']:5} {r['coupling']:12} {r['H']:5.3f} {r['gauge_WH_crest']:8.4f} "
               f"{r['Fw_peak']:8.1f} {r['Fs_peak']:8.1f} {r['Fw_over_Fs_peak']:6.2f} "
-              f"{1e3 * r['tip_dx_peak']:9.2f} {r['p_structure_avg_peak']:7.0f}")
+              f"{1e3 * r['tip_dx_peak']:9.2f} {r['Fw_std_still']:11.1f} {r['p_structure_avg_still']:11.0f} "
+              f"{r['p_structure_avg_peak']:7.0f}")
     figures(data, out_dir)
 
 

@@ -66,19 +66,20 @@ def _gauge_metrics(t, a, b, x_b, H, h, flume, theory="boussinesq"):
     return m
 
 
-def _extra_gauges(x_b, step=0.5):
-    """Gauges every ``step`` m from 1.0 m to x_b, besides 2.0 m and x_b, for the multi-gauge
-    celerity (none when x_b is upstream of 2.0 m or step is 0). Each gauge adds two probes to
-    every step: seven gauges cost the 6 m flume at dx 0.01 about 5 % a step."""
+def _extra_gauges(x_b, step=0.5, start=1.0):
+    """Gauges every ``step`` m from ``start`` (m) to x_b, besides 2.0 m and x_b, for the
+    multi-gauge celerity (none when x_b is upstream of 2.0 m or step is 0). Each gauge adds two
+    probes to every step: seven gauges cost the 6 m flume at dx 0.01 about 5 % a step."""
     if x_b <= 2.0 or step <= 0:
         return ()
-    return tuple(float(x) for x in np.arange(1.0, x_b + 1e-9, step)
+    return tuple(float(x) for x in np.arange(start, x_b + 1e-9, step)
                  if abs(x - 2.0) > 1e-9 and abs(x - x_b) > 1e-9)
 
 
 def _crest_decay(t, traces, xs, H, h, theory="boussinesq"):
     """Crest and fitted height at every gauge relative to H (``crest_error`` and
-    ``crest_fit_error`` of :func:`jaxmps.flume.profile_metrics`), and the least-squares slope
+    ``crest_fit_error`` of :func:`jaxmps.flume.profile_metrics`), the pulse's width
+    (:func:`jaxmps.flume.pulse_width`, s), and the least-squares slope
     of each along the flume (fraction of H per metre; negative: the wave loses height as it
     runs). One slope over every gauge resolves a decay that the ~2 % scatter of a single
     gauge's crest hides."""
@@ -87,6 +88,7 @@ def _crest_decay(t, traces, xs, H, h, theory="boussinesq"):
     m = [fl.profile_metrics(t, np.asarray(e), H, h, theory=theory) for e in traces]
     crest, fitted = [g["crest_error"] for g in m], [g["crest_fit_error"] for g in m]
     return {"crest_error": crest, "fit_error": fitted,
+            "width": [fl.pulse_width(t, np.asarray(e)) for e in traces],
             "crest_per_m": float(np.polyfit(xs, crest, 1)[0]),
             "fit_per_m": float(np.polyfit(xs, fitted, 1)[0])}
 
@@ -118,6 +120,7 @@ def _multi_gauge(run, t, xp, x_b, more, H, h, flume, dx, t_end, theory="boussine
     rf["celerity_two_gauges"] = float((x_b - 2.0) / (rf["arrivals"][ib] - rf["arrivals"][i2]))
     rf["celerity_two_gauges_error"] = rf["celerity_two_gauges"] / rf["celerity_theory"] - 1
     rf["crest"] = [float(fl.crest(ref["t"], e, tau=None)["height"]) for e in ref["eta"]]
+    rf["width"] = [fl.pulse_width(ref["t"], e) for e in ref["eta"]]
     rf["equations"] = reference
     out["reference"] = rf
     for key in ("", "vol_"):
@@ -129,13 +132,13 @@ def _multi_gauge(run, t, xp, x_b, more, H, h, flume, dx, t_end, theory="boussine
 
 
 def one(model, H, dx, dt, flume, law="rayleigh", A=None, t0=None, h=0.2, x_b=3.0, extra=None,
-        gauge_step=0.5, reference="serre"):
+        gauge_step=0.5, reference="serre", gauge_from=1.0):
     import jaxmps
     from jaxmps import flume as fl
     from jaxmps.state import Kind
     from jaxmps.wavemaker import SOLITARY_LAWS
 
-    more = _extra_gauges(x_b, gauge_step)
+    more = _extra_gauges(x_b, gauge_step, gauge_from)
     kw = dict(dx=dx, model=model, H=H, h=h, flume_length=flume, gauges=(x_b,) + more,
               paddle_law=law, **(extra or {}))
     if dt:
@@ -380,6 +383,23 @@ def ensemble(paths, gauge="vol"):
     return out
 
 
+def _print_crests(r, H):
+    """The volume crest at every gauge against the ideal-fluid reference's, % of H (runs with
+    extra gauges)."""
+    if "reference" not in r:
+        return
+    dec = r["vol_crest_decay"]
+    print(f"  volume crest at the gauges {' '.join(f'{x:g}' for x in r['gauges_x'])} m (%): "
+          + " ".join(f"{100 * v:+.1f}" for v in dec["crest_error"])
+          + f"; decay {100 * dec['crest_per_m']:+.2f} % of H per m (fitted "
+          f"{100 * dec['fit_per_m']:+.2f}); the reference's crests (%): "
+          + " ".join(f"{100 * (v / H - 1):+.1f}" for v in r["reference"]["crest"]), flush=True)
+    if "width" in dec and "width" in r["reference"]:
+        print("  pulse width (FWHM, s) at the gauges: volume "
+              + " ".join(f"{v:.3f}" for v in dec["width"]) + "; the reference "
+              + " ".join(f"{v:.3f}" for v in r["reference"]["width"]), flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=0.02)
@@ -392,6 +412,8 @@ def main():
     ap.add_argument("--gauge-step", type=float, default=0.5,
                     help="extra gauges every this many m from 1.0 m to --gauge-b for the multi-gauge "
                          "celerity and the ideal-fluid reference (0: only 2.0 m and --gauge-b)")
+    ap.add_argument("--gauge-from", type=float, default=1.0,
+                    help="first of the extra gauges, m from the paddle (e.g. 0.25 to see the wave form)")
     ap.add_argument("--law", default="rayleigh", choices=("rayleigh", "goring"),
                     help="paddle law aimed at H (the case's default rayleigh: Guizien & "
                          "Barthelemy 2002; goring: Goring 1978)")
@@ -400,8 +422,12 @@ def main():
     ap.add_argument("--stroke", action="store_true",
                     help="the stroke law at H = 0.05: A = S with t0 = Goring's T and with the matched t0")
     ap.add_argument("--t0-scale", nargs="+", type=float, default=None, metavar="F",
-                    help="with --stroke: run t0 = F x the matched t0 (flume.default_stroke) for each F "
-                         "instead of the two default strokes")
+                    help="with --stroke: run t0 = F x the matched t0 (peak speed pi A/(2 t0) = "
+                         "c H/(h + H); flume.default_stroke's for A = S) for each F instead of the two "
+                         "default strokes")
+    ap.add_argument("--stroke-A", default="goring", choices=("goring", "rayleigh"),
+                    help="with --stroke: A = Goring's stroke S (default, flume.default_stroke) or the "
+                         "rayleigh law's 2H/(kh) with Rayleigh's k, sqrt(1 + H/h) longer")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="further case keys, e.g. p_hat_weight=0 (the plain pressure gradient)")
     ap.add_argument("--tag", default=None)
@@ -460,13 +486,16 @@ def main():
         for model in args.models:
             for H in args.heights:
                 _, _, S, T = solitary_constants(H, 0.2, 9.81)
-                t0s = (None, T)  # None: the case default (matched peak speed)
+                A = S if args.stroke_A == "goring" else solitary_constants(H, 0.2, 9.81, "rayleigh")[2]
+                # the t0 that matches the peak speed pi A / (2 t0) to c H / (h + H) for this A
+                matched = default_stroke(H, 0.2, 9.81)[1] * A / S
+                t0s = (matched, T)
                 if args.t0_scale:
-                    t0s = [f * default_stroke(H, 0.2, 9.81)[1] for f in args.t0_scale]
+                    t0s = [f * matched for f in args.t0_scale]
                 for t0 in t0s:
-                    results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", S, t0,
+                    results.append(one(model, H, args.dx, args.dt, args.flume, "stroke", A, t0,
                                        x_b=args.gauge_b, extra=extra, gauge_step=args.gauge_step,
-                                       reference=args.reference))
+                                       reference=args.reference, gauge_from=args.gauge_from))
                     save()
                     r = results[-1]
                     print(f"stroke {model} H={H} A={r['stroke_A']:.4f} t0={r['stroke_t0']:.3f}: "
@@ -474,11 +503,13 @@ def main():
                           f"volume gauge: crest {100 * r['vol_crest_error']:+.1f} % fitted "
                           f"{100 * r['vol_crest_fit_error']:+.1f} % tail/H {r['vol_tail_over_H']:.2f}",
                           flush=True)
+                    _print_crests(r, H)
     else:
         for model in args.models:
             for H in args.heights:
                 r = one(model, H, args.dx, args.dt, args.flume, args.law, x_b=args.gauge_b,
-                        extra=extra, gauge_step=args.gauge_step, reference=args.reference)
+                        extra=extra, gauge_step=args.gauge_step, reference=args.reference,
+                        gauge_from=args.gauge_from)
                 results.append(r)
                 save()
                 print(f"{model} H={H} dx={args.dx}: crest {r['crest']:.4f} ({100 * r['crest_error']:+.1f} %) "
@@ -500,13 +531,7 @@ def main():
                           f"(two gauges {100 * r['reference']['celerity_two_gauges_error']:+.1f} %); "
                           f"volume arrival - reference (ms): "
                           + " ".join(f"{v:+.0f}" for v in r["vol_arrival_minus_reference_ms"]), flush=True)
-                    dec = r["vol_crest_decay"]
-                    print(f"  volume crest at the gauges (%): "
-                          + " ".join(f"{100 * v:+.1f}" for v in dec["crest_error"])
-                          + f"; decay {100 * dec['crest_per_m']:+.2f} % of H per m (fitted "
-                          f"{100 * dec['fit_per_m']:+.2f}); the reference's crests (%): "
-                          + " ".join(f"{100 * (v / H - 1):+.1f}" for v in r["reference"]["crest"]),
-                          flush=True)
+                    _print_crests(r, H)
     print("wrote", save())
     for p in _figures(results, tag):
         print("figure", p)

@@ -484,6 +484,30 @@ def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
             "time_raw": float(t[int(np.argmax(eta))])}
 
 
+def pulse_width(t: np.ndarray, eta: np.ndarray, window: float = 0.05) -> float:
+    """Full width at half maximum of a gauge trace's highest pulse, s.
+
+    The time the ``window``-second moving average of ``eta`` stays above half its maximum,
+    contiguous around the maximum, with the two half-height crossings interpolated linearly.
+    A solitary wave H sech^2((t - t_c)/tau) has 2 arccosh(sqrt 2) tau = 1.7627 tau; a pulse that
+    is still forming (or spreading) is wider. t: (T,) s, uniform; eta: (T,) m."""
+    s = smooth(np.asarray(t, float), np.asarray(eta, float), window)
+    i = int(np.argmax(s))
+    half = 0.5 * s[i]
+    lo, hi = i, i
+    while lo > 0 and s[lo - 1] > half:
+        lo -= 1
+    while hi < len(s) - 1 and s[hi + 1] > half:
+        hi += 1
+
+    def cross(a, b):  # time where the segment from sample a to sample b meets half
+        return t[a] + (half - s[a]) / (s[b] - s[a]) * (t[b] - t[a]) if s[b] != s[a] else t[a]
+
+    t_lo = cross(lo - 1, lo) if lo > 0 else t[0]
+    t_hi = cross(hi, hi + 1) if hi < len(s) - 1 else t[-1]
+    return float(t_hi - t_lo)
+
+
 def fit_height(t: np.ndarray, eta: np.ndarray, H: float, h: float, t_c: float,
                g: float = G, theory: str = "boussinesq") -> dict[str, float]:
     """Height of the solitary wave that best fits a gauge record, m.

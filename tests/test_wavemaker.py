@@ -124,6 +124,23 @@ def test_default_stroke_matches_the_wave_volume_and_peak_speed():
     assert np.pi * A / (2 * t0) == pytest.approx(c * H / (h + H), rel=1e-12)
 
 
+def test_pulse_width_of_a_solitary_wave_and_of_a_wider_pulse():
+    """FWHM of H sech^2((t - t_c)/tau) is 2 arccosh(sqrt 2) tau (sampled every 1 ms, read to
+    1 %: the 0.05 s moving average widens it slightly); a pulse twice as wide reads twice
+    that, and a second, lower hump does not join the first."""
+    k, c, _, _ = solitary_constants(0.05, h, G)
+    tau = 1.0 / (k * c)
+    t = np.arange(0.0, 6.0, 1e-3)
+    eta = 0.05 / np.cosh((t - 2.0) / tau) ** 2
+    exact = 2 * np.arccosh(np.sqrt(2)) * tau
+    assert flume.pulse_width(t, eta) == pytest.approx(exact, rel=0.01)
+    assert flume.pulse_width(t, eta, window=1e-3) == pytest.approx(exact, rel=1e-3)
+    wide = 0.05 / np.cosh((t - 2.0) / (2 * tau)) ** 2
+    assert flume.pulse_width(t, wide, window=1e-3) == pytest.approx(2 * exact, rel=1e-3)
+    two = eta + 0.02 / np.cosh((t - 4.5) / tau) ** 2
+    assert flume.pulse_width(t, two, window=1e-3) == pytest.approx(exact, rel=1e-3)
+
+
 @pytest.mark.parametrize("H_true", (0.035, 0.05, 0.07))
 def test_fitted_height_reads_through_particle_gauge_noise(H_true):
     """A synthetic gauge record of a solitary wave of height H_true (sampled every 1 ms) with the

@@ -6,6 +6,8 @@ at), and the study's Fig. 4 analogue (computed vs target crest height, BP vs IP1
     python benchmarks/solitary_wave.py --dx 0.01 --models ip1 --heights 0.05
     python benchmarks/solitary_wave.py --dx 0.01 --models ip1 --law goring   # Goring (1978)
     python benchmarks/solitary_wave.py --dx 0.02 --models ip1 --stroke   # the stroke law
+    python benchmarks/solitary_wave.py --dx 0.02 --models ip1 --heights 0.035 --stroke --stroke-A rayleigh \
+        --t0-scale 1.11 1.0 --gauge-from 0.25 --flume 6.0   # the stroke's pulse forming, against Serre
 
 For each model and target height H: the crest height at x = 2.0 m (gauge_WH) against H, the
 celerity between x = 2.0 and 3.0 m against sqrt(g(h + H)), the RMS of eta(t) at 2.0 m against

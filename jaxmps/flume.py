@@ -438,6 +438,17 @@ def _peak_time(t: np.ndarray, v: np.ndarray) -> float:
     return tp
 
 
+def _above_half(s: np.ndarray, i: int) -> tuple[int, int]:
+    """(lo, hi): the run of samples around the maximum ``s[i]`` that stay above half of it."""
+    half = 0.5 * s[i]
+    lo, hi = i, i
+    while lo > 0 and s[lo - 1] > half:
+        lo -= 1
+    while hi < len(s) - 1 and s[hi + 1] > half:
+        hi += 1
+    return lo, hi
+
+
 def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
           tau: float | None = None) -> dict[str, float]:
     """Crest of a gauge trace.
@@ -473,11 +484,7 @@ def crest(t: np.ndarray, eta: np.ndarray, window: float = 0.05,
         return {"height": float(s[i]), "height_raw": float(np.max(eta)), "time": tc,
                 "time_raw": float(t[int(np.argmax(eta))]), "time_mf": tm}
     half = 0.5 * s[i]
-    lo, hi = i, i
-    while lo > 0 and s[lo - 1] > half:
-        lo -= 1
-    while hi < len(s) - 1 and s[hi + 1] > half:
-        hi += 1
+    lo, hi = _above_half(s, i)
     w = s[lo:hi + 1] - half
     tc = float(np.sum(t[lo:hi + 1] * w) / np.sum(w)) if np.sum(w) > 0 else float(t[i])
     return {"height": float(s[i]), "height_raw": float(np.max(eta)), "time": tc,
@@ -494,11 +501,7 @@ def pulse_width(t: np.ndarray, eta: np.ndarray, window: float = 0.05) -> float:
     s = smooth(np.asarray(t, float), np.asarray(eta, float), window)
     i = int(np.argmax(s))
     half = 0.5 * s[i]
-    lo, hi = i, i
-    while lo > 0 and s[lo - 1] > half:
-        lo -= 1
-    while hi < len(s) - 1 and s[hi + 1] > half:
-        hi += 1
+    lo, hi = _above_half(s, i)
 
     def cross(a, b):  # time where the segment from sample a to sample b meets half
         return t[a] + (half - s[a]) / (s[b] - s[a]) * (t[b] - t[a]) if s[b] != s[a] else t[a]

@@ -373,16 +373,18 @@ def ensemble(paths, gauge="vol"):
                   f"{100 * r['celerity_fit_error']:+5.1f} ± {100 * r['celerity_fit_se']:.1f}, "
                   f"reference {100 * r['reference_error']:+5.1f}   noise ahead / across the crest "
                   f"{r['noise_ahead_mm']:.2f} / {r['noise_crest_mm']:.2f} mm")
-        def shown(k, v):  # fractions in %, times in ms (0.1), lengths in mm (0.01)
-            scale, digits = (1, 2) if k.endswith("_mm") else (1, 1) if k.endswith("_ms") else (100, 1)
-            return f"{v * scale:.{digits}f}"
-
         print("  mean ± sd of the runs"
-              + "".join(f"  {k} {'+' if s[0] >= 0 else ''}{shown(k, s[0])} ± {shown(k, s[1])}"
+              + "".join(f"  {k} {'+' if s[0] >= 0 else ''}{_shown(k, s[0])} ± {_shown(k, s[1])}"
                         for k, s in stat.items()))
         print(f"  the mean trace: {100 * mm['crest_error']:+.1f} / {100 * mm['crest_fit_error']:+.1f} / "
               f"{100 * mm['celerity_error']:+.1f} %")
     return out
+
+
+def _shown(k, v):
+    """A mean or sd of the ensemble: fractions in % and times in ms (0.1), lengths in mm (0.01)."""
+    scale, digits = (1, 2) if k.endswith("_mm") else (1, 1) if k.endswith("_ms") else (100, 1)
+    return f"{v * scale:.{digits}f}"
 
 
 def _print_crests(r, H):
@@ -396,10 +398,9 @@ def _print_crests(r, H):
           + f"; decay {100 * dec['crest_per_m']:+.2f} % of H per m (fitted "
           f"{100 * dec['fit_per_m']:+.2f}); the reference's crests (%): "
           + " ".join(f"{100 * (v / H - 1):+.1f}" for v in r["reference"]["crest"]), flush=True)
-    if "width" in dec and "width" in r["reference"]:
-        print("  pulse width (FWHM, s) at the gauges: volume "
-              + " ".join(f"{v:.3f}" for v in dec["width"]) + "; the reference "
-              + " ".join(f"{v:.3f}" for v in r["reference"]["width"]), flush=True)
+    print("  pulse width (FWHM, s) at the gauges: volume "
+          + " ".join(f"{v:.3f}" for v in dec["width"]) + "; the reference "
+          + " ".join(f"{v:.3f}" for v in r["reference"]["width"]), flush=True)
 
 
 def main():

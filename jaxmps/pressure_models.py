@@ -295,8 +295,12 @@ def corrected_gradient(ctx: StepContext, g: jax.Array) -> jax.Array:
     on other cases."""
     if not ctx.cfg.grad_correction:
         return g
-    C = ops.corrective_matrix(ctx.pairs, ctx.w_grad, ctx.cfg.n0_grad, ctx.cfg.dim)
-    return ops.corrected(C, g, ctx.prm.grad_correction)
+    return ops.corrected(_corrective_matrix(ctx), g, ctx.prm.grad_correction)
+
+
+def _corrective_matrix(ctx: StepContext) -> jax.Array:
+    """(N, 2, 2) C_i over the gradient's neighbours (:func:`jaxmps.operators.corrective_matrix`)."""
+    return ops.corrective_matrix(ctx.pairs, ctx.w_grad, ctx.cfg.n0_grad, ctx.cfg.dim)
 
 
 def correction_map(ctx: StepContext) -> jax.Array | None:
@@ -306,8 +310,9 @@ def correction_map(ctx: StepContext) -> jax.Array | None:
     a structure receives what the fluid's corrected gradient takes from it."""
     if not ctx.cfg.grad_correction:
         return None
-    n = ctx.pairs.n or ctx.pairs.rows
-    cols = [corrected_gradient(ctx, jnp.zeros((n, 2), ctx.pairs.r.dtype).at[:, a].set(1.0))
+    C = _corrective_matrix(ctx)  # once for both columns
+    unit = jnp.eye(2, dtype=C.dtype)
+    cols = [ops.corrected(C, jnp.broadcast_to(unit[a], (C.shape[0], 2)), ctx.prm.grad_correction)
             for a in range(2)]
     return jnp.stack(cols, axis=-1)
 

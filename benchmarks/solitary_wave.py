@@ -42,14 +42,10 @@ HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
 
 
 def _tail_end(H, h, flume, theory="boussinesq"):
-    """End of the tail window at 2.0 m, s: 1 s after the crest + 3 tau has passed, or earlier
-    when the end wall's reflection comes back to the gauge (3 tau before its crest)."""
+    """:func:`jaxmps.flume.tail_window_end` of the 2.0 m gauge, s."""
     from jaxmps import flume as fl
 
-    k, c = fl.solitary_constants(H, h, fl.G, theory)[:2]
-    tau = 1.0 / (k * c)
-    tc2 = fl.crest_time(2.0, H, h, theory=theory)
-    return min(tc2 + 3 * tau + 1.0, tc2 + 2 * (flume - 2.0) / c - 3 * tau)
+    return fl.tail_window_end(H, h, flume, fl.G, theory)
 
 
 def _gauge_metrics(t, a, b, x_b, H, h, flume, theory="boussinesq"):

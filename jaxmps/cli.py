@@ -197,7 +197,29 @@ def _summarise(run, out) -> None:
           f"removed particles {s['removed_particles']}")
     for name, (lo, hi) in s["probe_extremes"].items():
         print(f"  {name:20s} min {lo:12.5g}  max {hi:12.5g}")
+    wave = _wave_line(run)
+    if wave:
+        print(wave)
     print(f"run file {out} (+ {os.path.splitext(out)[0]}.xdmf for ParaView)")
+
+
+def _wave_line(run) -> str | None:
+    """The solitary-wave readings (``flume.wave_readings``) as one line, or None for other cases."""
+    from .flume import GAUGE_WH, wave_readings
+
+    w = wave_readings(run)
+    if w is None:
+        return None
+    head = f"solitary wave H = {w['H']:g} m on h = {w['h']:g} m ({w['theory']}), volume gauges:"
+    if not w["complete"]:
+        return (f"{head} the crest passes x = {GAUGE_WH:g} m at about {w['t_needed']:.2f} s (3 tau "
+                f"included): run to --t-end {w['t_needed']:.2f} or later for its readings")
+    line = (f"{head} crest at x = {GAUGE_WH:g} m {w['crest']:.4f} m ({100 * w['crest_error']:+.1f} % of H), "
+            f"fitted {w['crest_fit']:.4f} m ({100 * w['crest_fit_error']:+.1f} %)")
+    if w["x_b"] is None:
+        return line + "; no downstream gauge passed yet for the celerity"
+    return (line + f"; celerity {GAUGE_WH:g} -> {w['x_b']:g} m {w['celerity']:.3f} m/s against "
+            f"sqrt(g(h + H)) = {w['celerity_theory']:.3f} m/s ({100 * w['celerity_error']:+.1f} %)")
 
 
 def _resume(args) -> int:

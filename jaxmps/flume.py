@@ -714,6 +714,65 @@ def crest_time(x: float, H: float, h: float, g: float = G, theory: str = "boussi
     return (x + 3.8 / k) / c
 
 
+def tail_window_end(H: float, h: float, flume_length: float, g: float = G,
+                    theory: str = "boussinesq") -> float:
+    """End of the window in which the trailing tail is read at ``gauge_WH`` (x = 2.0 m), s: 1 s
+    after the crest + 3 tau has passed, or 3 tau before the end wall's reflection brings its crest
+    back to the gauge, whichever comes first (tau = 1/(kc) of ``theory``'s wave)."""
+    k, c, _, _ = solitary_constants(H, h, g, theory)
+    tau = 1.0 / (k * c)
+    tc = crest_time(GAUGE_WH, H, h, g, theory)
+    return min(tc + 3 * tau + 1.0, tc + 2 * (flume_length - GAUGE_WH) / c - 3 * tau)
+
+
+def wave_readings(run) -> dict | None:
+    """The issue's readings of a finished flat-bed ``solitary_wave`` run with a height-aimed law.
+
+    By the volume gauges (:class:`~jaxmps.probes.VolumeGauge`), as ``benchmarks/solitary_wave.py``
+    reads them: the crest, fitted height and tail at ``gauge_WH`` (x = 2.0 m,
+    :func:`profile_metrics`, tail up to :func:`tail_window_end`) and the celerity from there to
+    the farthest downstream gauge of ``gauges`` whose record holds the crest + 2 tau before the
+    end wall's reflection comes within 2 tau of it (:func:`wave_metrics`; tau = 1/(kc) of the
+    law's wave). ``run``: a :class:`~jaxmps.io.Run` (or anything with ``case``, ``settings`` and
+    ``probes``).
+
+    Returns:
+      None when the run is not such a case; else a dict with ``H``, ``h`` (m), ``theory``,
+      ``t_needed`` (s: the crest at 2 m plus 2 tau) and ``complete`` (the run reached it). When
+      complete, also the keys of :func:`profile_metrics` for 2 m, ``x_b`` (m, None without a
+      downstream gauge the crest has passed), ``celerity`` (m/s or None), ``celerity_theory``
+      sqrt(g(h + H)) (m/s) and ``celerity_error`` (relative or None).
+    """
+    s = run.settings
+    if run.case != "solitary_wave" or s.get("bottom") != "flat" or s.get("paddle_law") not in SOLITARY_LAWS:
+        return None
+    H, h, L, theory = float(s["H"]), float(s["depth_built"]), float(s["flume_length"]), s["wave_theory"]
+    k, c, _, _ = solitary_constants(H, h, G, theory)
+    tau = 1.0 / (k * c)
+    t, v_a = (np.asarray(a, float) for a in run.probes["volume_WH"])
+    out = {"H": H, "h": h, "theory": theory, "complete": False,
+           "t_needed": crest_time(GAUGE_WH, H, h, theory=theory) + 2 * tau}
+    if t[-1] < out["t_needed"]:
+        return out
+
+    def usable_until(x):  # the end wall's reflection comes within 2 tau of its crest at x
+        return min(t[-1], crest_time(2 * L - x, H, h, theory=theory) - 2 * tau)
+
+    keep = t <= usable_until(GAUGE_WH)
+    out.update(complete=True, **profile_metrics(t[keep], v_a[keep], H, h, theory=theory,
+                                                tail_end=tail_window_end(H, h, L, G, theory)))
+    passed = [(float(x), n) for n, x in enumerate(s["gauges"], 1)
+              if x > GAUGE_WH and crest_time(x, H, h, theory=theory) + 2 * tau <= usable_until(x)]
+    out.update(x_b=None, celerity=None, celerity_theory=c, celerity_error=None)
+    if passed:
+        x_b, n = max(passed)
+        keep = t <= usable_until(x_b)
+        m = wave_metrics(t[keep], v_a[keep], np.asarray(run.probes[f"volume_{n}"][1], float)[keep],
+                         GAUGE_WH, x_b, H, h, theory=theory)
+        out.update(x_b=x_b, celerity=m["celerity"], celerity_error=m["celerity_error"])
+    return out
+
+
 def standing_wave_metrics(t: np.ndarray, a: np.ndarray, period: float) -> dict[str, float]:
     """Frequency and damping of a released standing wave from its mode amplitude (``mode`` probe).
 

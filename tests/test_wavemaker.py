@@ -248,6 +248,49 @@ def _lattice_state(x, z):
                            active=jnp.ones(n, bool), kind=jnp.full(n, Kind.FLUID, jnp.int8))
 
 
+def _exact_flume_run(H, t_end, L=6.0, gauges=(1.0, 3.0, 4.0), case="solitary_wave"):
+    """A stand-in for a finished flume run: every volume gauge records Rayleigh's wave of height H
+    starting where the paddle law starts it (``flume.crest_time``), plus its reflection from the
+    end wall at L (the image wave from 2L - x, made 30 % higher so that a reading that does not
+    stop before the reflection picks it), sampled every 1 ms."""
+    from types import SimpleNamespace
+
+    k, c, _, _ = solitary_constants(H, h, G, "rayleigh")
+    t = np.arange(0.0, t_end, 1e-3)
+
+    def eta(x):
+        tc, tr = (flume.crest_time(y, H, h, theory="rayleigh") for y in (x, 2 * L - x))
+        return H / np.cosh(k * c * (t - tc)) ** 2 + 1.3 * H / np.cosh(k * c * (t - tr)) ** 2
+
+    probes = {"volume_WH": (t, eta(2.0))} | {f"volume_{n}": (t, eta(x)) for n, x in enumerate(gauges, 1)}
+    settings = dict(bottom="flat", paddle_law="rayleigh", H=H, depth_built=h, flume_length=L,
+                    wave_theory="rayleigh", gauges=gauges)
+    return SimpleNamespace(case=case, settings=settings, probes=probes), c
+
+
+def test_wave_readings_of_exact_records_skip_the_reflection_and_unpassed_gauges():
+    """flume.wave_readings (the CLI's solitary-wave line) on exact sech^2 records: the crest at
+    2 m and the fitted height within 0.3 % of H, the celerity within 0.3 % of sqrt(g(h + H)),
+    read to the farthest gauge the crest has passed (4 m for a 9 s record, 3 m for 4.2 s),
+    never to the reflection that comes back along the 6 m flume; a record that ends before the
+    crest passes 2 m says how long to run, and other cases get None."""
+    from jaxmps.cli import _wave_line
+
+    for t_end, x_b in ((9.0, 4.0), (4.2, 3.0)):
+        run, c = _exact_flume_run(0.05, t_end)
+        w = flume.wave_readings(run)
+        assert w["complete"] and w["x_b"] == x_b, w
+        assert abs(w["crest_error"]) < 3e-3 and abs(w["crest_fit_error"]) < 3e-3, w
+        assert abs(w["celerity_error"]) < 3e-3 and w["celerity_theory"] == pytest.approx(c), w
+        assert f"{x_b:g} m" in _wave_line(run) and "% of H" in _wave_line(run)
+    run, _ = _exact_flume_run(0.05, 2.5)
+    w = flume.wave_readings(run)
+    assert not w["complete"] and 2.5 < w["t_needed"] < 3.5, w
+    assert f"--t-end {w['t_needed']:.2f}" in _wave_line(run)
+    run, _ = _exact_flume_run(0.05, 2.5, case="dam_break")
+    assert flume.wave_readings(run) is None and _wave_line(run) is None
+
+
 @pytest.mark.parametrize("sigma", [1.0, 1.5, 2.0])
 def test_gauge_window_is_a_partition_of_unity_on_the_lattice(sigma):
     """l0 sum_k K(k l0 + delta - x_g) = 1 within the 5-sigma cut (6e-7) for any offset delta."""

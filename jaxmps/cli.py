@@ -212,8 +212,8 @@ def _wave_line(run) -> str | None:
         return None
     head = f"solitary wave H = {w['H']:g} m on h = {w['h']:g} m ({w['theory']}), volume gauges:"
     if not w["complete"]:
-        return (f"{head} the crest passes x = {GAUGE_WH:g} m at about {w['t_needed']:.2f} s (2 tau "
-                f"included): run to --t-end {w['t_needed']:.2f} or later for its readings")
+        return (f"{head} the readings need the crest 2 tau past x = {GAUGE_WH:g} m, about "
+                f"{w['t_needed']:.2f} s: run to --t-end {w['t_needed']:.2f} or later")
     line = (f"{head} crest at x = {GAUGE_WH:g} m {w['crest']:.4f} m ({100 * w['crest_error']:+.1f} % of H), "
             f"fitted {w['crest_fit']:.4f} m ({100 * w['crest_fit_error']:+.1f} %)")
     if w["x_b"] is None:

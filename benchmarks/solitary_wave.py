@@ -41,20 +41,13 @@ RESULTS = os.path.join(HERE, "results")
 HEIGHTS = (0.02, 0.035, 0.05, 0.06, 0.07)
 
 
-def _tail_end(H, h, flume, theory="boussinesq"):
-    """:func:`jaxmps.flume.tail_window_end` of the 2.0 m gauge, s."""
-    from jaxmps import flume as fl
-
-    return fl.tail_window_end(H, h, flume, fl.G, theory)
-
-
 def _gauge_metrics(t, a, b, x_b, H, h, flume, theory="boussinesq"):
     """:func:`jaxmps.flume.wave_metrics` of the traces ``a`` (x = 2.0 m) and ``b`` (x = x_b):
     crest and shape at 2.0 m against ``theory``'s wave, celerity between the two (b upstream of
-    2.0 m when x_b < 2), and the tail up to :func:`_tail_end`."""
+    2.0 m when x_b < 2), and the tail up to :func:`jaxmps.flume.tail_window_end`."""
     from jaxmps import flume as fl
 
-    tail_end = _tail_end(H, h, flume, theory)
+    tail_end = fl.tail_window_end(H, h, flume, theory=theory)
     if x_b > 2.0:
         return fl.wave_metrics(t, a, b, 2.0, x_b, H, h, tail_end=tail_end, theory=theory)
     m = fl.profile_metrics(t, a, H, h, tail_end=tail_end, theory=theory)
@@ -153,7 +146,7 @@ def one(model, H, dx, dt, flume, law="rayleigh", A=None, t0=None, h=0.2, x_b=3.0
     # until the crest has passed the far gauge and the tail behind it at 2.0 m has been seen,
     # but stop before the reflection from the end wall comes back to the 2.0 m gauge
     t_end = max(fl.crest_time(max(x_b, 2.0), H, h, theory=theory) + 2 * tau,
-                _tail_end(H, h, flume, theory))
+                fl.tail_window_end(H, h, flume, theory=theory))
     if law not in SOLITARY_LAWS:
         t_end = max(t_end, case.settings["stroke_t0"] + 3.0 / c + 4 * tau)
     t_wall = time.perf_counter()

@@ -10,23 +10,30 @@ Public surface::
     traces = jaxmps.ensemble.ensemble(case, batch, n_steps=200)  # vmapped, sharded
     result = jaxmps.calibration.calibrate(case, loss, ("a0", "a1"), n_steps=200)
 """
-__version__ = "0.1.0"
+from importlib import metadata as _metadata
 
-from .runtime import limit_blas_threads  # noqa: E402
+try:
+    __version__ = _metadata.version("jaxmps")
+except _metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0.0.0+unknown"
 
-limit_blas_threads()  # before any compiled step runs: see jaxmps/runtime.py
+from jaxmps.core.runtime import limit_blas_threads  # noqa: E402
 
-from . import calibration, ensemble, io  # noqa: E402
-from .cases import CASES, Case, case_keys, make_case  # noqa: E402
-from .config import StaticConfig, lattice_reference  # noqa: E402
-from .driver import SimulationError, resume, rollout, simulate  # noqa: E402
-from .params import Params, make_params  # noqa: E402
-from .pressure_models import MODELS, PressureModel  # noqa: E402
-from .state import Kind, ParticleState, Status, Surface  # noqa: E402
-from .validation import ConfigError  # noqa: E402
+limit_blas_threads()  # before any compiled step runs
+
+from jaxmps import data  # noqa: E402
+from jaxmps.cases import CASES, Case, case_keys, make_case  # noqa: E402
+from jaxmps.core.config import StaticConfig, lattice_reference  # noqa: E402
+from jaxmps.core.params import Params, make_params  # noqa: E402
+from jaxmps.core.state import Kind, ParticleState, Status, Surface  # noqa: E402
+from jaxmps.core.validation import ConfigError  # noqa: E402
+from jaxmps.models import MODELS, PressureModel  # noqa: E402
+from jaxmps.run import calibration, ensemble, io  # noqa: E402
+from jaxmps.run.driver import SimulationError, resume, rollout, simulate  # noqa: E402
 
 __all__ = [
-    "CASES", "Case", "ConfigError", "calibration", "ensemble", "Kind", "MODELS", "Params", "ParticleState", "PressureModel",
+    "CASES", "Case", "ConfigError", "calibration", "data", "ensemble", "Kind", "MODELS", "Params", "ParticleState",
+    "PressureModel",
     "SimulationError", "StaticConfig", "Status", "Surface", "case_keys", "io", "lattice_reference",
     "make_case", "make_params", "resume", "rollout", "simulate",
 ]

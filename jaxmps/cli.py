@@ -1,4 +1,4 @@
-"""Command line: ``jaxmps cases | run | plot | calibrate`` (``docs/interfaces.md``).
+"""Command line: ``jaxmps cases | run | plot | calibrate`` (see README.md).
 
 Exit codes: 0 success; 2 invalid input (one message on stderr, no traceback, no file written);
 1 a run that failed numerically (message with step and cause; output up to the last good frame).
@@ -98,7 +98,7 @@ def _case_options(p) -> None:
 
 def _overrides(args) -> dict:
     """Case overrides from --set/--model/--dx/--dt; raises ConfigError for a malformed --set."""
-    from .validation import ConfigError
+    from jaxmps.core.validation import ConfigError
 
     overrides = {}
     for item in args.set:
@@ -113,7 +113,7 @@ def _overrides(args) -> dict:
 
 
 def _pairs(text: str, what: str) -> dict[str, str]:
-    from .validation import ConfigError
+    from jaxmps.core.validation import ConfigError
 
     out = {}
     for item in filter(None, (t.strip() for t in text.split(","))):
@@ -130,7 +130,7 @@ def _fail(msg: str, code: int) -> int:
 
 
 def _cmd_cases(args) -> int:
-    from .cases import CASES, case_keys
+    from jaxmps.cases.registry import CASES, case_keys
 
     if args.keys:
         try:
@@ -144,7 +144,7 @@ def _cmd_cases(args) -> int:
         return 0
     for name, spec in CASES.items():
         print(f"{name:14s} {spec.description}")
-    from .cases import EXPERIMENTS, SETTINGS
+    from jaxmps.cases.registry import EXPERIMENTS, SETTINGS
 
     for name, (case, desc, _) in EXPERIMENTS.items():
         print(f"  --preset {name:14s} ({case}) {desc}")
@@ -159,10 +159,11 @@ def _cmd_run(args) -> int:
 
     if not args.float32:
         jax.config.update("jax_enable_x64", True)  # the application, not the library, decides
+    from jaxmps.core.validation import ConfigError, Key
+    from jaxmps.run.driver import SimulationError
+    from jaxmps.run.ensemble import realisation_steps
+
     from . import make_case, simulate
-    from .driver import SimulationError
-    from .flume import realisation_steps
-    from .validation import ConfigError, Key
 
     if args.resume:
         return _resume(args)
@@ -198,7 +199,7 @@ def _cmd_run(args) -> int:
         run, code = e.run, FAIL_EXIT
     _summarise(run, out)
     if args.plot and code == 0:
-        from .plots import plot_run
+        from jaxmps.plots import plot_run
 
         for p in plot_run(run, args.plot):
             print(f"figure {p}")
@@ -209,10 +210,11 @@ def _realisations(case, steps, t_end, out, args) -> int:
     """``--realisations N``: N runs at ``steps`` (:func:`jaxmps.flume.realisation_steps`), one
     run file each, then their readings together. One compiled step serves every run (dt is a
     traced parameter) and every run gets the base step's frame interval, so the chunks match."""
+    from jaxmps.cases import CASES
+    from jaxmps.core.validation import ConfigError
+    from jaxmps.run.driver import SimulationError, frame_plan, simulate
+
     from . import make_case
-    from .driver import SimulationError, frame_plan, simulate
-    from .flume import ensemble_readings
-    from .validation import ConfigError
 
     n = len(steps)
     try:  # the longest step must pass the same stability checks as the base step
@@ -238,41 +240,16 @@ def _realisations(case, steps, t_end, out, args) -> int:
             return FAIL_EXIT
         _summarise(run, path)
         if args.plot:
-            from .plots import plot_run
+            from jaxmps.plots import plot_run
 
             for p in plot_run(run, os.path.join(args.plot, f"r{k}")):
                 print(f"figure {p}")
         runs.append(run)
-    line = _ensemble_line(ensemble_readings(runs))
+    hook = CASES[case.name].ensemble_summary
+    line = hook(runs) if hook else None
     if line:
         print(line)
     return 0
-
-
-def _ensemble_line(e) -> str | None:
-    """The solitary-wave readings of several realisations (``flume.ensemble_readings``) as one
-    line, or None for other cases."""
-    if e is None:
-        return None
-    head = f"{e['n']} realisations, volume gauges:"
-    if not e["complete"]:
-        return f"{head} not every run reached the crest 2 tau past x = 2 m (see the lines above)"
-
-    def stat(key, what):
-        st = e["stats"].get(key)
-        if st is None:
-            return None
-        return (f"{what} {100 * st['mean']:+.1f} % (sd {100 * st['sd']:.1f}, standard error "
-                f"{100 * st['se']:.1f}; runs " + " ".join(f"{100 * v:+.1f}" for v in st["values"]) + ")")
-
-    parts = [p for p in (stat("crest_error", "crest at x = 2 m"),
-                         stat("crest_fit_error", "fitted height"),
-                         stat("celerity_error", "celerity")) if p]
-    m = e["mean_record"]
-    mean = f"the mean record: crest {100 * m['crest_error']:+.1f} %, fitted {100 * m['crest_fit_error']:+.1f} %"
-    if m.get("celerity_error") is not None:
-        mean += f", celerity {100 * m['celerity_error']:+.1f} %"
-    return f"{head} " + "; ".join(parts) + f"; {mean}"
 
 
 def _summarise(run, out) -> None:
@@ -286,42 +263,20 @@ def _summarise(run, out) -> None:
           f"removed particles {s['removed_particles']}")
     for name, (lo, hi) in s["probe_extremes"].items():
         print(f"  {name:20s} min {lo:12.5g}  max {hi:12.5g}")
-    wave = _wave_line(run)
-    if wave:
-        print(wave)
+    from jaxmps.cases import CASES
+
+    hook = CASES[run.case].summary if run.case in CASES else None
+    line = hook(run) if hook else None
+    if line:
+        print(line)
     print(f"run file {out} (+ {os.path.splitext(out)[0]}.xdmf for ParaView)")
-
-
-def _wave_line(run) -> str | None:
-    """The solitary-wave readings (``flume.wave_readings``) as one line, or None for other cases."""
-    from .flume import GAUGE_WH, wave_readings
-
-    w = wave_readings(run)
-    if w is None:
-        return None
-    head = f"solitary wave H = {w['H']:g} m on h = {w['h']:g} m ({w['theory']}), volume gauges:"
-    if not w["complete"]:
-        return (f"{head} the readings need the crest 2 tau past x = {GAUGE_WH:g} m, about "
-                f"{w['t_needed']:.2f} s: run to --t-end {w['t_needed']:.2f} or later")
-    line = (f"{head} crest at x = {GAUGE_WH:g} m {w['crest']:.4f} m ({100 * w['crest_error']:+.1f} % of H), "
-            f"fitted {w['crest_fit']:.4f} m ({100 * w['crest_fit_error']:+.1f} %)")
-    if w["x_b"] is None:
-        line += "; no downstream gauge passed yet for the celerity"
-    else:
-        line += (f"; celerity {GAUGE_WH:g} -> {w['x_b']:g} m {w['celerity']:.3f} m/s against "
-                 f"sqrt(g(h + H)) = {w['celerity_theory']:.3f} m/s ({100 * w['celerity_error']:+.1f} %)")
-    if abs(w["crest_error"]) > 0.05 and not run.settings.get("grad_correction"):
-        # the study's gradient gives free-surface particles half their support: say what works
-        line += ("; with the study's gradient the wave loses 15-22 % of H by 2 m at dx 0.01, "
-                 "--preset corrected is the validated setting (README, Solitary waves)")
-    return line
 
 
 def _resume(args) -> int:
     import json
 
-    from .driver import SimulationError, resume
-    from .io import RunFileError, read_checkpoint
+    from jaxmps.run.driver import SimulationError, resume
+    from jaxmps.run.io import RunFileError, read_checkpoint
 
     try:
         ck = read_checkpoint(args.resume)
@@ -342,6 +297,9 @@ def _resume(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
+    """``jaxmps calibrate``: check every option (exit 2 with one message each), build the case and
+    the losses, run the fit and write its report. Long by design: the checks run in the order the
+    options are read, each with its own message."""
     import dataclasses
     import math
 
@@ -351,9 +309,10 @@ def _cmd_calibrate(args) -> int:
         jax.config.update("jax_enable_x64", True)
     import optax
 
-    from . import calibration as cal
+    from jaxmps.core.validation import ConfigError
+    from jaxmps.run import calibration as cal
+
     from . import make_case, rollout
-    from .validation import ConfigError
 
     try:
         case = make_case(args.case, preset=args.preset, **_overrides(args))
@@ -438,13 +397,13 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_plot(args) -> int:
-    from .io import RunFileError, load
+    from jaxmps.run.io import RunFileError, load
 
     try:
         run = load(args.file)
     except RunFileError as e:
         return _fail(str(e), USAGE_EXIT)
-    from .plots import plot_run
+    from jaxmps.plots import plot_run
 
     out = args.out or os.path.splitext(args.file)[0] + "_plots"
     for p in plot_run(run, out, movie_too=args.movie):

@@ -14,7 +14,7 @@ if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.b
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .state import Kind, Surface  # noqa: E402
+from jaxmps.core.state import Kind, Surface  # noqa: E402
 
 
 def _limits(run):

@@ -4,7 +4,8 @@ configuration compiles once (see the brief: keep the number of distinct configur
 The suite runs on one worker per core (``pytest -n auto --dist loadgroup``, pytest-xdist): XLA's
 compilation is single-threaded, so a 2-core machine compiles two tests' configurations side by side.
 Each module is one group (its module fixtures are built once), the modules that share the session
-runs below are one group, and each notebook is its own group or joins the module it repeats. XLA executables go to a persistent compilation cache
+runs below are one group, and each notebook is its own group or joins the module it repeats.
+XLA executables go to a persistent compilation cache
 that the workers, the notebook kernels and the subprocess tests share, so a configuration compiled
 by one is loaded by the others (set ``JAX_COMPILATION_CACHE_DIR`` to choose the folder)."""
 import os
@@ -62,7 +63,7 @@ NOTEBOOK_WITH = {"05_calibration.ipynb": "test_calibration"}
 #: groups by their measured cost (2-core CI, two workers), longest first: handed out in this
 #: order, the workers finish together instead of one idling while the other runs a notebook
 LONGEST_FIRST = ("test_calibration", "test_gradients", "shared_runs", "test_driver",
-                 "02_pressure_oscillation.ipynb", "test_elastic", "test_wavemaker",
+                 "02_pressure_oscillation.ipynb", "test_elastic", "test_wavemaker", "test_fingerprint",
                  "06_parameter_study.ipynb", "04_reef_fsi.ipynb", "03_solitary_wave.ipynb",
                  "test_reliability", "test_io_cli", "01_dam_break.ipynb")
 

@@ -33,7 +33,7 @@ def fingerprint(key: str, n_steps: int) -> dict[str, np.ndarray]:
     s = run.state
     out = {"position": np.asarray(s.position), "velocity": np.asarray(s.velocity),
            "pressure": np.asarray(s.pressure), "active": np.asarray(s.active)}
-    for pname, (t, v) in sorted(run.probes.items()):
+    for pname, (_, v) in sorted(run.probes.items()):
         out["probe/" + pname] = np.asarray(v)
     out["time"] = np.asarray(run.probes[sorted(run.probes)[0]][0]) if run.probes else np.zeros(0)
     return out
@@ -66,11 +66,12 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "data"))
     ap.add_argument("--check", action="store_true", help="compare against the stored files")
     ap.add_argument("--only", default="", help="comma-separated keys of CASES")
+    ap.add_argument("--which", default="short,full", help="short, full or both")
     a = ap.parse_args(argv)
     os.environ.setdefault("JAX_ENABLE_X64", "1")
     keys = [k for k in CASES if not a.only or k in a.only.split(",")]
     failed = False
-    for which, idx in (("short", 3), ("full", 2)):
+    for which, idx in [w for w in (("short", 3), ("full", 2)) if w[0] in a.which.split(",")]:
         path = os.path.join(a.out, f"fingerprint_{which}.npz")
         stored = dict(np.load(path)) if os.path.exists(path) else {}
         for key in keys:

@@ -1,9 +1,7 @@
 """Property-based tests: every configuration value and CLI argument either runs or is refused
 with a ConfigError / exit code 2 — never a traceback or another exception."""
 import math
-import os
 
-import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
@@ -12,7 +10,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 import jaxmps  # noqa: E402
 from jaxmps.cli import main  # noqa: E402
-from jaxmps.validation import ConfigError  # noqa: E402
+from jaxmps.core.validation import ConfigError  # noqa: E402
 
 KEYS = sorted(jaxmps.case_keys("dam_break"))
 # values of every kind a user might type: numbers around and beyond ranges, junk, lists

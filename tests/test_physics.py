@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import jaxmps
-from jaxmps.state import Kind
+from jaxmps import data
+from jaxmps.core.state import Kind
 
-REF = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference")
+REF = os.path.dirname(data.path("koshizuka_oka_1996_surge_mps"))  # the bundled reference data
 RHO, G = 1000.0, 9.81
 
 
@@ -81,7 +82,6 @@ def test_dam_break_conserves_particles_and_stays_in_tank(dam_case, dam_run):
     assert np.all(np.asarray(s.active))
     assert np.array_equal(kind, np.asarray(dam_case.state.kind))
     x = np.asarray(s.position)[kind == Kind.FLUID]
-    l0 = dam_case.cfg.l0
     assert x[:, 0].min() > 0.0 and x[:, 0].max() < 1.0  # inside the wall lines
     assert x[:, 1].min() > 0.0
     # walls never move
@@ -134,7 +134,8 @@ def test_connected_fluid_probes_match_a_full_count(dam_case, dam_run):
     import jax
     import jax.numpy as jnp
 
-    from jaxmps import neighbors, probes as pr
+    from jaxmps.cases import probes as pr
+    from jaxmps.numerics import neighbors
 
     cfg = dam_case.cfg
 
@@ -185,9 +186,9 @@ def test_collision_model_exchanges_normal_momentum():
     its normal speed; a separating pair is left alone."""
     import jax.numpy as jnp
 
-    from jaxmps import operators as ops
-    from jaxmps.solver import collide
-    from jaxmps.state import NeighborList
+    from jaxmps.core.state import NeighborList
+    from jaxmps.numerics import operators as ops
+    from jaxmps.solver.phases import collide
 
     l0, e = 0.01, 0.2
     x = jnp.array([[0.0, 0.0], [0.6 * l0, 0.0],  # fluid pair, approaching

@@ -1,0 +1,16 @@
+"""Pressure models: the :class:`PressureModel` strategy (free-surface test, PPE source, diagonal
+scale, pressure gradient) and the study's three models BP, IP1 and IP2."""
+from jaxmps.models.pressure import (
+                                    BP,
+                                    IP1,
+                                    IP2,
+                                    MODELS,
+                                    PressureModel,
+                                    StepContext,
+                                    correction_map,
+                                    get_model,
+                                    ip1_rescale,
+)
+
+__all__ = ["MODELS", "BP", "IP1", "IP2", "PressureModel", "StepContext", "correction_map",
+           "get_model", "ip1_rescale"]

@@ -23,13 +23,16 @@ CASES = {
 }
 
 
-def fingerprint(key: str, n_steps: int) -> dict[str, np.ndarray]:
-    """Arrays of one run: final position, velocity, pressure, active flags, and each probe."""
+def fingerprint(key: str, n_steps: int, every: int = 1) -> dict[str, np.ndarray]:
+    """Arrays of one run: final position, velocity, pressure, active flags, and each probe.
+
+    ``every`` is the frame interval, which sets the compiled chunk length (the recorded
+    fingerprints used 1; a longer chunk runs the same steps faster)."""
     import jaxmps
 
     name, overrides, _, _ = CASES[key]
     case = jaxmps.make_case(name, dtype="float64", **overrides)
-    run = jaxmps.simulate(case, t_end=n_steps * case.dt, keep_frames=False)
+    run = jaxmps.simulate(case, t_end=n_steps * case.dt, keep_frames=False, every=every)
     s = run.state
     out = {"position": np.asarray(s.position), "velocity": np.asarray(s.velocity),
            "pressure": np.asarray(s.pressure), "active": np.asarray(s.active)}

@@ -1,5 +1,5 @@
 """Physics checks of the engine (BP unless named) at coarse resolution (numbers also reported by
-``benchmarks/validate_engine.py`` at the study's resolution)."""
+``benchmarks/validation/validate_engine.py`` at the study's resolution)."""
 import os
 
 import numpy as np

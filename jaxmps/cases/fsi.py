@@ -9,6 +9,7 @@ slots just before the trailing dummies) follows the solid by bilinear interpolat
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -25,7 +26,7 @@ from jaxmps.cases.probes import (
     TipDisplacement,
     sensor_weights,
 )
-from jaxmps.cases.registry import CaseSpec, Geometry, register, table_rows, wall_layers
+from jaxmps.cases.registry import CaseSpec, Geometry, SolidSpec, register, table_rows, wall_layers
 from jaxmps.core.constants import G
 from jaxmps.core.params import PARAM_SPECS
 from jaxmps.core.state import Kind
@@ -61,14 +62,14 @@ def _value(s, name: str, default: float | None = None) -> float:
     """A Params leaf's value for a case: the user's, else ``default``, else the global default."""
     if s[name] is not None:
         return s[name]
-    return PARAM_SPECS[name][0] if default is None else default
+    return PARAM_SPECS[name].default if default is None else default
 
 
-def _solid(ref, fixed, ds, start, attach, s, coupling, solid_only, velocity=None) -> dict:
-    """What ``make_case`` needs to build the body (:func:`jaxmps.cases._with_solid`)."""
-    return {"ref": ref, "fixed": fixed, "ds": ds, "start": start, "stop": start + len(attach),
-            "attach": attach, "velocity": velocity, "plane": s["plane"], "coupling": coupling,
-            "solid_only": solid_only, "cfl": s["solid_cfl"]}
+def _solid(ref, fixed, ds, start, attach, s, coupling, solid_only, velocity=None) -> SolidSpec:
+    """The body's spec for ``make_case``."""
+    return SolidSpec(ref=ref, fixed=fixed, ds=ds, start=start, stop=start + len(attach),
+                     attach=attach, velocity=velocity, plane=s["plane"], coupling=coupling,
+                     solid_only=solid_only, cfl=s["solid_cfl"])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -161,7 +162,7 @@ def _structure(s, l0, face_x, base_z, width, height, clamp, fixed_side: str, ds,
 
 
 def _structure_probes(solid, base_z, z_sensor):
-    ref, fixed, image, start, ds = (solid[k] for k in ("ref", "fixed", "attach", "start", "ds"))
+    ref, fixed, image, start, ds = solid.ref, solid.fixed, solid.attach, solid.start, solid.ds
     face_col = np.nonzero(np.isclose(image[:, 0], image[:, 0].min()))[0]
     face_col = face_col[np.argsort(image[face_col, 1])]
     wet = face_col[image[face_col, 1] > base_z - 1e-9]
@@ -260,11 +261,11 @@ def build_reef_fsi(s) -> Geometry:
     solid, info = _structure(s, l0, face, base, T, Hs, layers * l0 - 0.5 * l0,
                              "bottom", s["solid_dx"], start, s["coupling"],
                              image_x=(col0 + np.arange(n_cols)) * l0)
-    image = solid["attach"]
+    image = solid.attach
     # damping rate twice the first bending frequency in vacuum (critical for that mode)
     f1 = cantilever_theory(Hs, T, _value(s, "E"), _value(s, "poisson"), _value(s, "rho_s"),
                            s["plane"])["frequency"]
-    solid.update(settle=s["settle"], settle_damping=4 * math.pi * f1)
+    solid = dataclasses.replace(solid, settle=s["settle"], settle_damping=4 * math.pi * f1)
     probes, pinfo = _structure_probes(solid, base, 0.02)
     pos = np.concatenate([geo.position[:start], image, geo.position[start:]])
     kind = np.concatenate([geo.kind[:start], np.full(len(image), Kind.STRUCTURE, np.int8),
@@ -311,7 +312,7 @@ def build_elastic_gate(s) -> Geometry:
     start = len(fluid)
     solid, info = _structure(s, l0, face, base, gt, gl, 3 * s["solid_dx"], "top",
                              s["solid_dx"], start, s["coupling"])
-    image = solid["attach"]
+    image = solid.attach
     top_img = image[:, 1].max()
     cols = np.unique(image[:, 0])
     zs = np.arange(int(round(top_img / l0)) + 1, boundaries.nodes(th, l0) + 1) * l0
@@ -323,7 +324,7 @@ def build_elastic_gate(s) -> Geometry:
     pos = np.concatenate([fluid, image, rigid])
     kind = np.concatenate([np.full(len(fluid), Kind.FLUID, np.int8),
                            np.full(len(image), Kind.STRUCTURE, np.int8), rkinds])
-    ref = solid["ref"]
+    ref = solid.ref
     free_end = tuple(int(q) for q in np.nonzero(np.isclose(ref[:, 1], ref[:, 1].min()))[0])
     probes = [TipDisplacement("tip_displacement", free_end, description=(
         "mean displacement of the gate's free-end row (dx, dz), m")),

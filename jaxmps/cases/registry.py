@@ -136,9 +136,9 @@ SOLVER_KEYS: dict[str, Key] = {
     "domain_margin": Key(1.0, lo=0.0, hi=100.0, units="m", description="free space above the tank top"),
     "wall_layers": Key(2, type="int", lo=1, hi=10, description="wall layers (pressure unknowns)"),
 }
+#: the Params leaves as case keys: their schema, with no default (None = the model's or the case's)
 PARAM_KEYS: dict[str, Key] = {
-    name: Key(None, lo=spec[1], hi=spec[2], units=spec[3], description=spec[4])
-    for name, spec in PARAM_SPECS.items() if name != "dt"
+    name: dataclasses.replace(spec, default=None) for name, spec in PARAM_SPECS.items() if name != "dt"
 }
 
 
@@ -158,6 +158,38 @@ class CaseSpec:
     ensemble_summary: Callable[[Any], str | None] | None = None
 
 
+@dataclasses.dataclass(frozen=True)
+class SolidSpec:
+    """What a case builder says of its elastic body, for ``make_case`` to build it.
+
+    Attributes:
+      ref: (M, 2) reference positions of the solid particles, m; fixed: (M,) bool clamped ones.
+      ds: solid particle spacing, m.
+      start, stop: slots [start, stop) of the body's image on the fluid lattice (kind STRUCTURE).
+      attach: (stop - start, 2) positions of those image particles, m.
+      velocity: (M, 2) initial velocity, m/s, or None (at rest).
+      plane: "strain" or "stress"; coupling: a name of :data:`jaxmps.solid.coupling.COUPLINGS`.
+      solid_only: no fluid (the slots are the solid particles themselves).
+      cfl: sub-step Courant number dt_s c_p / ds the sub-step count is chosen for.
+      settle: seconds of damped pre-loading under the body's own weight (0 = none);
+      settle_damping: its damping rate, 1/s.
+    """
+
+    ref: np.ndarray
+    fixed: np.ndarray
+    ds: float
+    start: int
+    stop: int
+    attach: np.ndarray
+    plane: str
+    coupling: str
+    solid_only: bool
+    cfl: float
+    velocity: np.ndarray | None = None
+    settle: float = 0.0
+    settle_damping: float = 0.0
+
+
 @dataclasses.dataclass
 class Geometry:
     """What a case builder returns: particles, probes, domain and a speed scale."""
@@ -171,7 +203,7 @@ class Geometry:
     info: dict[str, Any]
     motions: tuple = ()  # prescribed wall motions (jaxmps.wavemaker), static
     params: dict = dataclasses.field(default_factory=dict)  # Params leaves the geometry fixes
-    solid: dict | None = None  # elastic body (jaxmps.fsi): reference particles, slots, options
+    solid: SolidSpec | None = None  # the elastic body, if any
     l0: float | None = None  # particle spacing when not the dx key (a solid-only case's solid_dx)
     lattice: Lattice = Lattice.SQUARE  # initial lattice: the reference values n0, lambda come from it
 
@@ -311,13 +343,13 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     dt = s["dt"] if s["dt"] is not None else spec.dt * min(1.0, l0 / spec.dx_ref)
     courant_est = geo.speed_scale * dt / l0
     # a solid-only case has no fluid: no fluid Courant or viscous limit (its sub-steps have theirs)
-    fluid = not (geo.solid is not None and geo.solid["solid_only"])
+    fluid = not (geo.solid is not None and geo.solid.solid_only)
     if fluid and courant_est > s["courant_max"]:
         raise ConfigError(
             f"dt={dt:g} s is above the stability limit for dx={l0:g} m: the Courant estimate "
             f"u dt / dx = {courant_est:.2f} (u = {geo.speed_scale:.2f} m/s) exceeds courant_max={s['courant_max']:g}; "
             f"use dt <= {s['courant_max'] * l0 / geo.speed_scale:.3g} s")
-    nu = s["nu"] if s["nu"] is not None else PARAM_SPECS["nu"][0]
+    nu = s["nu"] if s["nu"] is not None else PARAM_SPECS["nu"].default
     if fluid and nu > 0 and dt > 0.25 * l0**2 / nu:
         raise ConfigError(f"dt={dt:g} s exceeds the viscous limit 0.25 dx^2/nu = "
                           f"{0.25 * l0**2 / nu:.3g} s")
@@ -339,7 +371,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         out_of_domain=OutOfDomain(s["out_of_domain"]), motions=geo.motions,
         table_rows=table_rows(geo.kind), lattice=Lattice(geo.lattice))
 
-    values = {k: PARAM_SPECS[k][0] for k in PARAM_SPECS}
+    values = {k: spec.default for k, spec in PARAM_SPECS.items()}
     values.update(model.defaults)
     values.update({k: s[k] for k in PARAM_KEYS if s[k] is not None})
     values.update(geo.params)
@@ -471,38 +503,38 @@ def coarse_unknowns_max(n: int) -> int:
     return int(min(1280, max(512, n / 180)))
 
 
-def _solid_model(sol: dict, values: dict):
+def _solid_model(sol: SolidSpec, values: dict):
     from jaxmps.solid.coupling import get_coupling
     from jaxmps.solid.elastic import Plane, SolidModel, n_substeps
 
-    n_sub = n_substeps(values["dt"], sol["ds"], values["E"], values["poisson"], values["rho_s"],
-                       sol["plane"], sol["cfl"])
+    n_sub = n_substeps(values["dt"], sol.ds, values["E"], values["poisson"], values["rho_s"],
+                       sol.plane, sol.cfl)
     if n_sub > 100_000:
         raise ConfigError(f"the elastic body needs {n_sub} sub-steps per step of dt = "
-                          f"{values['dt']:g} s (E = {values['E']:g} Pa, solid_dx = {sol['ds']:g} m): "
+                          f"{values['dt']:g} s (E = {values['E']:g} Pa, solid_dx = {sol.ds:g} m): "
                           f"reduce dt or E, or use a coarser solid_dx")
-    return SolidModel(ds=sol["ds"], start=sol["start"], stop=sol["stop"], n_sub=n_sub,
-                      plane=Plane(sol["plane"]), coupling=get_coupling(sol["coupling"]),
-                      solid_only=sol["solid_only"])
+    return SolidModel(ds=sol.ds, start=sol.start, stop=sol.stop, n_sub=n_sub,
+                      plane=Plane(sol.plane), coupling=get_coupling(sol.coupling),
+                      solid_only=sol.solid_only)
 
 
-def _with_solid(state: ParticleState, sol: dict, dtype, cfg,
+def _with_solid(state: ParticleState, sol: SolidSpec, dtype, cfg,
                 params) -> tuple[ParticleState, dict[str, float]]:
-    """The state with the elastic body (pre-loaded by its weight when ``sol["settle"]`` > 0) and
+    """The state with the elastic body (pre-loaded by its weight when ``sol.settle`` > 0) and
     the settings it adds (``settle_residual_speed``, m/s, when settled)."""
     from jaxmps.solid.elastic import attached, make_solid_state, settle
 
     try:
-        sd = make_solid_state(sol["ref"], sol["fixed"], sol["ds"], sol["attach"], dtype,
-                              sol.get("velocity"))
+        sd = make_solid_state(sol.ref, sol.fixed, sol.ds, sol.attach, dtype,
+                              sol.velocity)
     except ValueError as e:
         raise ConfigError(str(e)) from None
     info = {}
-    if sol.get("settle", 0.0) > 0:  # start at the static equilibrium under its own weight
-        sd, info["settle_residual_speed"] = settle(sd, cfg.solid, params, sol["settle"],
-                                                   sol["settle_damping"])
+    if sol.settle > 0:  # start at the static equilibrium under its own weight
+        sd, info["settle_residual_speed"] = settle(sd, cfg.solid, params, sol.settle,
+                                                   sol.settle_damping)
     xa, va = attached(sd, sd.position, sd.velocity)
-    sl = slice(sol["start"], sol["stop"])
+    sl = slice(sol.start, sol.stop)
     return state.replace(solid=sd, position=state.position.at[sl].set(xa.astype(dtype)),
                          velocity=state.velocity.at[sl].set(va.astype(dtype))), info
 

@@ -12,53 +12,64 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-#: name -> (default, lower bound, upper bound, units, description). Bounds are inclusive and are
-#: checked on the host before compiling (:func:`jaxmps.validation.check_params`).
-PARAM_SPECS: dict[str, tuple[float, float, float, str, str]] = {
-    "dt": (1.0e-3, 1e-7, 0.1, "s", "time step"),
-    "rho": (1000.0, 1.0, 1e5, "kg/m^3", "fluid density"),
-    "nu": (1.0e-6, 0.0, 10.0, "m^2/s", "kinematic viscosity"),
-    "gx": (0.0, -100.0, 100.0, "m/s^2", "gravity, x component"),
-    "gz": (-9.81, -100.0, 100.0, "m/s^2", "gravity, z component"),
-    "beta": (0.97, 0.0, 1.0, "-", "free-surface threshold: n* < beta n0 (BP, IP1) or N < beta N0 (IP2)"),
-    "relax": (1.0, 0.0, 2.0, "-", "BP source relaxation gamma_r (1 = Koshizuka & Oka 1996)"),
-    "alpha": (0.45e-9, 0.0, 1e-5, "1/Pa", "Ikeda compressibility alpha (PPE diagonal + alpha/dt^2)"),
-    "surface_spread": (0.0, 0.0, 1.0, "-", "neighbour-centroid check of the surface flag: a flagged "
-                       "particle stays surface only if |sum w r_ij| / sum w > surface_spread l0 "
-                       "(Khayyer et al. 2009 use 0.2; 0 = off, the study)"),
-    "surface_scan": (0.0, 0.0, 4.0, "-", "cone scan of the centroid-checked surface flag: a "
-                     "flagged particle with a neighbour within surface_scan l0 inside the 45-degree "
-                     "cone about its outward normal is interior (0 = off; <= re_pnd; needs "
-                     "surface_spread > 0)"),
-    "collision_ratio": (0.5, 0.0, 1.0, "-", "collision distance r_c / l0"),
-    "restitution": (0.2, 0.0, 1.0, "-", "collision coefficient of restitution"),
-    "a0": (0.096, 0.0, 2.0, "-", "IP1 coefficient of the 0th-order (n^k - n0) term"),
-    "a1": (0.96, 0.0, 2.0, "-", "IP1 coefficient of the 1st-order (n^k - n^{k-1}) term"),
-    "a2": (0.96, 0.0, 2.0, "-", "IP1 coefficient of the 2nd-order (n* - 2n^k + n^{k-1}) term"),
-    "p_hat_weight": (1.0, 0.0, 1.0, "-", "weight theta of the neighbourhood minimum in the pressure "
-                     "gradient, p_j - [p_i - theta (p_i - p_hat_i)]: 1 = Koshizuka et al. 1998 (every "
-                     "pair repels; damps gravity waves), 0 = the plain p_j - p_i"),
-    "grad_correction": (0.0, 0.0, 1.0, "-", "blend kappa of the corrective-matrix pressure gradient "
-                        "C_i^-1 <grad p>_i, C_i = d/n0 sum w r r^T / r^2 (exact for linear p on any "
-                        "neighbourhood, e.g. the truncated one at the free surface; 0 = off, the study)"),
-    "p_art": (100.0, 0.0, 1e5, "Pa", "IP1 artificial pressure"),
-    "p_art_cutoff": (0.7, 0.0, 1.0, "-", "IP1 artificial pressure off where n < p_art_cutoff n0"),
-    "shift": (0.0, 0.0, 1.0, "-", "particle-shifting strength A: inner fluid particles move by "
-              "-A l0^2 grad C per step, velocity corrected (jaxmps.shifting; 0 = off, the study)"),
-    "gamma": (0.01, 0.0, 1.0, "-", "IP2 weight of the PND term"),
-    "c": (1.001, 1.0, 2.0, "-", "IP2 quasi-compressibility: PPE diagonal multiplier"),
-    "df_weight": (1.0, 0.0, 2.0, "-", "IP2 weight of the divergence-free term (1: Tanaka & "
-                  "Masunaga; 1 - gamma: polymps)"),
-    # wave-maker laws (jaxmps.wavemaker); cases with a paddle set them from their own keys
-    "paddle_H": (0.05, 0.0, 10.0, "m", "goring paddle: target solitary-wave height H"),
-    "paddle_h": (0.20, 1e-6, 100.0, "m", "goring paddle: still-water depth h"),
-    "paddle_A": (0.2309, -100.0, 100.0, "m", "stroke/linear/cycloid paddle: stroke A"),
-    "paddle_t0": (1.158, 1e-6, 1e4, "s", "stroke/linear/cycloid paddle: stroke duration t0"),
-    # elastic structure (jaxmps.elastic); E > 0 and nu < 0.5 are required (nu = 0.5 is incompressible)
-    "E": (1.0e6, 1e-6, 1e13, "Pa", "structure Young's modulus (the study: 1e6)"),
-    "poisson": (0.30, -0.99, 0.4999, "-", "structure Poisson ratio nu (< 0.5)"),
-    "rho_s": (1000.0, 1.0, 1e5, "kg/m^3", "structure density"),
-    "solid_art": (1.0, 0.0, 100.0, "-", "zero-energy-mode coefficient E_a / E (Kondo: 1)"),
+from jaxmps.core.validation import Key
+
+#: every traced coefficient: default, inclusive bounds (checked on the host by ``Key.parse`` when
+#: ``make_case`` builds a case), SI units and what it is; the one schema of
+#: ``Params``, also the keys ``make_case`` accepts for them
+PARAM_SPECS: dict[str, Key] = {
+    "dt": Key(0.001, lo=1e-07, hi=0.1, units="s", description="time step"),
+    "rho": Key(1000.0, lo=1.0, hi=100000.0, units="kg/m^3", description="fluid density"),
+    "nu": Key(1e-06, lo=0.0, hi=10.0, units="m^2/s", description="kinematic viscosity"),
+    "gx": Key(0.0, lo=-100.0, hi=100.0, units="m/s^2", description="gravity, x component"),
+    "gz": Key(-9.81, lo=-100.0, hi=100.0, units="m/s^2", description="gravity, z component"),
+    "beta": Key(0.97, lo=0.0, hi=1.0, units="-", description=
+        "free-surface threshold: n* < beta n0 (BP, IP1) or N < beta N0 (IP2)"),
+    "relax": Key(1.0, lo=0.0, hi=2.0, units="-", description=
+        "BP source relaxation gamma_r (1 = Koshizuka & Oka 1996)"),
+    "alpha": Key(4.5e-10, lo=0.0, hi=1e-05, units="1/Pa", description=
+        "Ikeda compressibility alpha (PPE diagonal + alpha/dt^2)"),
+    "surface_spread": Key(0.0, lo=0.0, hi=1.0, units="-", description=
+        "neighbour-centroid check of the surface flag: a flagged particle stays surface only if |sum w r_ij| / sum w "
+        "> surface_spread l0 (Khayyer et al. 2009 use 0.2; 0 = off, the study)"),
+    "surface_scan": Key(0.0, lo=0.0, hi=4.0, units="-", description=
+        "cone scan of the centroid-checked surface flag: a flagged particle with a neighbour within surface_scan l0 "
+        "inside the 45-degree cone about its outward normal is interior (0 = off; <= re_pnd; needs surface_spread > "
+        "0)"),
+    "collision_ratio": Key(0.5, lo=0.0, hi=1.0, units="-", description="collision distance r_c / l0"),
+    "restitution": Key(0.2, lo=0.0, hi=1.0, units="-", description="collision coefficient of restitution"),
+    "a0": Key(0.096, lo=0.0, hi=2.0, units="-", description="IP1 coefficient of the 0th-order (n^k - n0) term"),
+    "a1": Key(0.96, lo=0.0, hi=2.0, units="-", description="IP1 coefficient of the 1st-order (n^k - n^{k-1}) term"),
+    "a2": Key(0.96, lo=0.0, hi=2.0, units="-", description=
+        "IP1 coefficient of the 2nd-order (n* - 2n^k + n^{k-1}) term"),
+    "p_hat_weight": Key(1.0, lo=0.0, hi=1.0, units="-", description=
+        "weight theta of the neighbourhood minimum in the pressure gradient, p_j - [p_i - theta (p_i - p_hat_i)]: 1 = "
+        "Koshizuka et al. 1998 (every pair repels; damps gravity waves), 0 = the plain p_j - p_i"),
+    "grad_correction": Key(0.0, lo=0.0, hi=1.0, units="-", description=
+        "blend kappa of the corrective-matrix pressure gradient C_i^-1 <grad p>_i, C_i = d/n0 sum w r r^T / r^2 "
+        "(exact for linear p on any neighbourhood, e.g. the truncated one at the free surface; 0 = off, the study)"),
+    "p_art": Key(100.0, lo=0.0, hi=100000.0, units="Pa", description="IP1 artificial pressure"),
+    "p_art_cutoff": Key(0.7, lo=0.0, hi=1.0, units="-", description=
+        "IP1 artificial pressure off where n < p_art_cutoff n0"),
+    "shift": Key(0.0, lo=0.0, hi=1.0, units="-", description=
+        "particle-shifting strength A: inner fluid particles move by -A l0^2 grad C per step, velocity corrected "
+        "(jaxmps.shifting; 0 = off, the study)"),
+    "gamma": Key(0.01, lo=0.0, hi=1.0, units="-", description="IP2 weight of the PND term"),
+    "c": Key(1.001, lo=1.0, hi=2.0, units="-", description="IP2 quasi-compressibility: PPE diagonal multiplier"),
+    "df_weight": Key(1.0, lo=0.0, hi=2.0, units="-", description=
+        "IP2 weight of the divergence-free term (1: Tanaka & Masunaga; 1 - gamma: polymps)"),
+    # wave-maker laws (jaxmps.motion.paddles); cases with a paddle set them from their own keys
+    "paddle_H": Key(0.05, lo=0.0, hi=10.0, units="m", description="goring paddle: target solitary-wave height H"),
+    "paddle_h": Key(0.2, lo=1e-06, hi=100.0, units="m", description="goring paddle: still-water depth h"),
+    "paddle_A": Key(0.2309, lo=-100.0, hi=100.0, units="m", description="stroke/linear/cycloid paddle: stroke A"),
+    "paddle_t0": Key(1.158, lo=1e-06, hi=10000.0, units="s", description=
+        "stroke/linear/cycloid paddle: stroke duration t0"),
+    # elastic structure (jaxmps.solid.elastic); E > 0 and nu < 0.5 are required (nu = 0.5 is incompressible)
+    "E": Key(1000000.0, lo=1e-06, hi=10000000000000.0, units="Pa", description=
+        "structure Young's modulus (the study: 1e6)"),
+    "poisson": Key(0.3, lo=-0.99, hi=0.4999, units="-", description="structure Poisson ratio nu (< 0.5)"),
+    "rho_s": Key(1000.0, lo=1.0, hi=100000.0, units="kg/m^3", description="structure density"),
+    "solid_art": Key(1.0, lo=0.0, hi=100.0, units="-", description="zero-energy-mode coefficient E_a / E (Kondo: 1)"),
 }
 
 
@@ -114,6 +125,6 @@ assert set(PARAM_NAMES) == set(PARAM_SPECS)
 def make_params(dtype=None, **values: float) -> Params:
     """Build ``Params`` from defaults overridden by ``values`` (unvalidated; see validation)."""
     dtype = dtype or jnp.result_type(float)
-    merged = {k: spec[0] for k, spec in PARAM_SPECS.items()}
+    merged = {k: spec.default for k, spec in PARAM_SPECS.items()}
     merged.update(values)
     return Params(**{k: jnp.asarray(merged[k], dtype=dtype) for k in PARAM_NAMES})

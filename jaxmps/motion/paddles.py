@@ -87,17 +87,6 @@ def solitary_constants(H, h, g, theory: str = "boussinesq"):
     return k, c, S, T
 
 
-def solitary_profile(x, t, H, h, g, x0=0.0, theory: str = "boussinesq"):
-    """Analytic first-order solitary wave eta = H sech^2(k (x - c t - x0)), m.
-
-    Args:
-      x: positions, m (any shape); t: time, s; x0: crest position at t = 0, m.
-      theory: whose k (:func:`solitary_constants`).
-    """
-    k, c, _, _ = solitary_constants(H, h, g, theory)
-    return H / jnp.cosh(k * (x - c * t - x0)) ** 2
-
-
 def goring_solve(t, H, h, g, n_newton: int = 6, theory: str = "boussinesq"):
     """Goring's paddle position X(t) (m) by ``n_newton`` Newton steps, and the final residual.
 

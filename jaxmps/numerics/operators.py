@@ -55,11 +55,6 @@ class Pairs:
         """R, the number of slots with a row."""
         return self.idx.shape[0]
 
-    @property
-    def rij(self) -> jax.Array:
-        """(N, K, dim) m, r_ij as one array (for callers that want it; the hot paths use rc)."""
-        return jnp.stack(self.rc, axis=-1)
-
 
 def row_part(values: jax.Array, rows: int) -> jax.Array:
     """The first ``rows`` entries of a per-slot array, (N, ...) -> (R, ...): the i side of a

@@ -187,7 +187,7 @@ def make_bounds(fit: Sequence[str], bounds: dict[str, tuple[float, float]] | Non
 
             raise ConfigError(f"cannot fit {name!r}{suggest(name, PARAM_SPECS)}: fit one of "
                               f"{', '.join(k for k in PARAM_SPECS if k != 'dt')}")
-        lo, hi = (bounds or {}).get(name) or DEFAULT_BOUNDS.get(name) or PARAM_SPECS[name][1:3]
+        lo, hi = (bounds or {}).get(name) or DEFAULT_BOUNDS.get(name) or (PARAM_SPECS[name].lo, PARAM_SPECS[name].hi)
         out[name] = Bounds(float(lo), float(hi))
     return out
 

@@ -87,7 +87,7 @@ def test_pencil_estimate_of_the_buckling(tank, rows_mode):
     infinite square lattice, against the step's own leading mode. It neglects the tank's depth,
     so it bounds the measured rate from above: 16.3 against 20.7 /s here (ten rows deep), 28.0
     against 29.3 /s at dx 0.01 and 16.5 against 18.1 /s with re_grad 2.5
-    (benchmarks/lattice_stability.py). Its scalings follow the derivation: sqrt(g / l0) and
+    (benchmarks/studies/lattice_stability.py). Its scalings follow the derivation: sqrt(g / l0) and
     sqrt(theta); with re_grad 1.5 the only pairs an odd number of rows apart are the vertical
     and diagonal ones, and the diagonals' stiffness wins (no rows-sliding mode)."""
     case, _ = tank
@@ -103,7 +103,7 @@ def test_pencil_estimate_of_the_buckling(tank, rows_mode):
 def test_growth_rate_falls_with_gravity(tank, rows_mode):
     """The mode is gravity's: the same tank at g/4 (traced, the same executables) grows more
     slowly, but still grows. Measured: 4.3 against 16.3 /s here (ten rows deep), 13.3 against
-    27.9 /s at dx 0.01 (0.48, close to sqrt(1/4); benchmarks/lattice_stability.py)."""
+    27.9 /s at dx 0.01 (0.48, close to sqrt(1/4); benchmarks/studies/lattice_stability.py)."""
     case, _ = tank
     quarter = jaxmps.make_case("standing_wave", **{**KEYS, "gz": -9.81 / 4})
     mode = stability.leading_mode(quarter, stability.settle(quarter, 1000.0, 0.5), n_iter=500)

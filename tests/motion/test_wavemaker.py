@@ -1,6 +1,6 @@
 """Piston wave-maker: paddle laws against their analytic properties, moving walls inside the
 compiled step, the gap-free reef bed, input validation, and a coarse solitary wave against
-first-order theory (the full measurement is ``benchmarks/solitary_wave.py``)."""
+first-order theory (the full measurement is ``benchmarks/validation/solitary_wave.py``)."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -666,7 +666,7 @@ def test_standing_wave_falls_at_the_linear_frequency():
     """IP1 at dx = 0.02 (10 layers): the surface released from h + a cos(k x) first crosses
     flat at T/4 of linear theory within 15 % (measured 1.095, i.e. 9.5 % late), and the trough
     half a period later stays below the initial amplitude (no energy gain; the measured -0.39
-    is the scheme's damping, benchmarks/standing_wave.py). Every particle stays in the tank."""
+    is the scheme's damping, benchmarks/validation/standing_wave.py). Every particle stays in the tank."""
     case = jaxmps.make_case("standing_wave", dx=0.02, a=0.02, model="ip1", dtype=jnp.float64)
     T = case.settings["period"]
     run = jaxmps.simulate(case, t_end=0.7 * T, every=10**6)

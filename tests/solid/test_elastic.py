@@ -112,7 +112,7 @@ def test_oscillating_plate_period(plate_run):
 def test_cantilever_against_beam_theory():
     """10 particles across (the cases.md resolution): static deflection (mean over whole periods
     of the release from straight) and first frequency against Euler-Bernoulli; the refinement
-    study is benchmarks/validate_elastic.py. The beam is thick (L/T = 6), so EB's deflection is
+    study is benchmarks/validation/validate_elastic.py. The beam is thick (L/T = 6), so EB's deflection is
     short by the shear term (Timoshenko factor 1.032): the deflection is compared with both."""
     case = jaxmps.make_case("cantilever", solid_dx=0.005, E=1e7, solid_cfl=0.5)
     out = driver.rollout(case, case.params, 450, chunk=50)

@@ -21,7 +21,7 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
 XLA_CACHE_MAX_BYTES = 2 << 30
 
 
-def _prune_xla_cache(folder: str, max_bytes: int = XLA_CACHE_MAX_BYTES) -> int:
+def prune_xla_cache(folder: str, max_bytes: int = XLA_CACHE_MAX_BYTES) -> int:
     """Delete the least recently written files of ``folder`` until the rest fit in
     ``max_bytes``; returns the number deleted. jax's own LRU limit needs the ``filelock``
     package, which the tests do not otherwise need."""
@@ -43,7 +43,7 @@ def _prune_xla_cache(folder: str, max_bytes: int = XLA_CACHE_MAX_BYTES) -> int:
 
 
 if "PYTEST_XDIST_WORKER" not in os.environ:
-    _prune_xla_cache(os.environ["JAX_COMPILATION_CACHE_DIR"])
+    prune_xla_cache(os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 import jax  # noqa: E402
 

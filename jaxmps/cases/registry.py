@@ -238,11 +238,12 @@ def register(*specs: CaseSpec) -> None:
 
 def case_keys(name: str) -> dict[str, Key]:
     """Every key ``make_case(name, ...)`` accepts."""
-    spec = _spec(name)
+    spec = case_spec(name)
     return {**spec.keys, **SOLVER_KEYS, **PARAM_KEYS}
 
 
-def _spec(name: str) -> CaseSpec:
+def case_spec(name: str) -> CaseSpec:
+    """The registered spec of case ``name``; ConfigError naming the valid cases otherwise."""
     if name not in CASES:
         from jaxmps.core.validation import suggest
         raise ConfigError(f"unknown case {name!r}{suggest(name, CASES)}; valid cases: "
@@ -325,7 +326,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     """
     if preset is not None:
         overrides = {**preset_keys(name, preset), **overrides}
-    spec = _spec(name)
+    spec = case_spec(name)
     s = check({**spec.defaults, **overrides}, case_keys(name), f"case {name!r}")
     dtype = jnp.dtype(dtype or jnp.result_type(float))
     if dtype == jnp.float64 and not jax.config.jax_enable_x64:
@@ -366,7 +367,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         grad_correction=bool((s["grad_correction"] or 0.0) > 0.0),
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
-        preconditioner=Preconditioner(s["preconditioner"]), **_coarse_level(geo, l0, s),
+        preconditioner=Preconditioner(s["preconditioner"]), **coarse_level_settings(geo, l0, s),
         ppe_pack=(len(geo.position) > PACK_ABOVE) if s["ppe_pack"] is None else s["ppe_pack"],
         out_of_domain=OutOfDomain(s["out_of_domain"]), motions=geo.motions,
         table_rows=table_rows(geo.kind), lattice=Lattice(geo.lattice))
@@ -447,7 +448,7 @@ COARSEST_CELLS = 512
 MULTIGRID_ABOVE = 2048
 
 
-def _coarse_level(geo: Geometry, l0: float, s: dict) -> dict:
+def coarse_level_settings(geo: Geometry, l0: float, s: dict) -> dict:
     """Aggregate size (l0), coarse capacity, coarser grids and refresh interval of the two-level
     preconditioners.
 

@@ -23,6 +23,7 @@ from tqdm.auto import tqdm
 from jaxmps.cases.registry import Case, regrow
 from jaxmps.core.state import GROWABLE, status_message
 from jaxmps.core.validation import check_compiled
+from jaxmps.numerics.ppe import check_coarse_layout
 from jaxmps.run.io import Run, RunWriter
 from jaxmps.solver import make_chunk, scan_steps
 
@@ -102,6 +103,7 @@ def simulate(case: Case, t_end: float | None = None, *, params=None, out: str | 
     """
     params = case.params if params is None else params
     check_compiled(case.cfg, params)
+    check_coarse_layout(case.state.coarse, case.cfg)  # before anything is traced
     t_end = case.t_end if t_end is None else t_end
     n_steps, every = frame_plan(t_end, float(params.dt), every)
     writer = None
@@ -366,8 +368,9 @@ def rollout(case: Case, params, n_steps: int, *, chunk: int = 16, state=None,
       ``status`` (the status bits after each step; nonzero means the rollout stopped there).
       Capacities do not grow inside a rollout: check ``status`` (or use ``simulate``).
     """
-    return rollout_static(case.cfg, case.probes,
-                          case.state if state is None else state, params, n_steps,
+    s0 = case.state if state is None else state
+    check_coarse_layout(s0.coarse, case.cfg)  # shapes only: also under an outer jit
+    return rollout_static(case.cfg, case.probes, s0, params, n_steps,
                           chunk=chunk, checkpoint=checkpoint)
 
 

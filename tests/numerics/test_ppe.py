@@ -222,9 +222,9 @@ def test_coarse_level_is_sized_from_the_layout_and_bounded():
     # of at most 512 cells, each grid smaller than the one before (the geometry alone: 56,028
     # particles at dx 0.0025); fewer stay dense
     assert fine.cfg == jaxmps.make_case("dam_break", dx=0.005).cfg
-    spec = cases._spec("dam_break")
+    spec = cases.case_spec("dam_break")
     s = check({**spec.defaults, "dx": 0.0025}, cases.case_keys("dam_break"), "dam_break")
-    level = cases._coarse_level(spec.build(s), 0.0025, s)
+    level = cases.coarse_level_settings(spec.build(s), 0.0025, s)
     caps = (level["coarse_capacity"],) + level["coarse_levels"]
     assert level["coarse_cell"] == 4.0 and caps[0] > cases.MULTIGRID_ABOVE and caps[-1] <= 512
     assert len(caps) >= 3 and all(a > b for a, b in zip(caps, caps[1:]))

@@ -127,12 +127,12 @@ def test_resume_refuses_bad_files(tmp_path, capsys):
 
 def test_the_test_suites_compilation_cache_is_pruned_to_its_newest_entries(tmp_path):
     """conftest keeps the persistent XLA cache to a size: the oldest-written files go first."""
-    from conftest import _prune_xla_cache
+    from conftest import prune_xla_cache
 
     for i in range(5):  # 100 bytes each; entry0 written first, entry4 last
         f = tmp_path / f"entry{i}-cache"
         f.write_bytes(b"x" * 100)
         os.utime(f, (1e9 + 3600 * i, 1e9 + 3600 * i))
-    assert _prune_xla_cache(str(tmp_path), max_bytes=250) == 3
+    assert prune_xla_cache(str(tmp_path), max_bytes=250) == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["entry3-cache", "entry4-cache"]
-    assert _prune_xla_cache(str(tmp_path / "missing")) == 0
+    assert prune_xla_cache(str(tmp_path / "missing")) == 0

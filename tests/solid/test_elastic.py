@@ -20,6 +20,7 @@ from jaxmps.numerics import operators as ops
 from jaxmps.run import driver
 from jaxmps.solid import beam as beam_theory
 from jaxmps.solid import elastic
+from jaxmps.solid.coupling import get_coupling
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +174,8 @@ def _wall_context(case, s, cfg=None):
 def _wall_load(case, s, coupling):
     ctx, fluid, right = _wall_context(case, s)
     grad = case.model.pressure_gradient(ctx, s.pressure)
-    force, fw = elastic.fluid_load(ctx, case.model, s.pressure, grad, fluid, right, coupling)
+    force, fw = elastic.fluid_load(ctx, case.model, s.pressure, grad, fluid, right,
+                                   get_coupling(coupling))
     return np.asarray(jnp.sum(force, axis=0)), np.asarray(fw), right
 
 
@@ -212,13 +214,14 @@ def test_conservative_coupling_passes_the_pair_force_through_the_corrective_map(
     grad = case.model.pressure_gradient(ctx, s.pressure)
     vol = case.cfg.l0**2
     felt = vol * np.asarray(jnp.sum(jnp.where(fluid[:, None], grad, 0.0), axis=0))
-    force, fw = elastic.fluid_load(ctx, case.model, s.pressure, grad, fluid, right, "conservative")
+    force, fw = elastic.fluid_load(ctx, case.model, s.pressure, grad, fluid, right,
+                                   get_coupling("conservative"))
     np.testing.assert_allclose(np.asarray(jnp.sum(force, axis=0)), felt, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(np.asarray(fw), felt, rtol=1e-10, atol=1e-9)
     # the check can fail: the pair sum without the map differs from what the fluid feels
     plain, _, _ = _wall_context(case, s, case.cfg.replace(grad_correction=False))
     _, fw_plain = elastic.fluid_load(plain, case.model, s.pressure, grad, fluid, right,
-                                     "conservative")
+                                     get_coupling("conservative"))
     assert np.linalg.norm(np.asarray(fw_plain) - felt) > 0.05 * np.linalg.norm(felt)
 
 

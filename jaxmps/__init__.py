@@ -21,14 +21,14 @@ from jaxmps.core.runtime import limit_blas_threads  # noqa: E402
 
 limit_blas_threads()  # before any compiled step runs
 
-from jaxmps import data  # noqa: E402
+from jaxmps import calibration, data  # noqa: E402
 from jaxmps.cases import CASES, Case, case_keys, make_case  # noqa: E402
 from jaxmps.core.config import StaticConfig, lattice_reference  # noqa: E402
 from jaxmps.core.params import Params, make_params  # noqa: E402
 from jaxmps.core.state import Kind, ParticleState, Status, Surface  # noqa: E402
 from jaxmps.core.validation import ConfigError  # noqa: E402
 from jaxmps.models import MODELS, PressureModel  # noqa: E402
-from jaxmps.run import calibration, ensemble, io  # noqa: E402
+from jaxmps.run import ensemble, io  # noqa: E402
 from jaxmps.run.driver import SimulationError, resume, rollout, simulate  # noqa: E402
 
 __all__ = [

@@ -20,6 +20,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The argument parser; long by design: one table of every subcommand's options."""
     p = _Parser(prog="jaxmps", description="Differentiable MPS simulator on JAX.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -69,7 +70,27 @@ def _parser() -> argparse.ArgumentParser:
                    help="loss and figure on p* = p/(rho g H), t* = t sqrt(g/H)")
     k.add_argument("--start", default="", help="start values, e.g. a0=0.3,a1=0.5")
     k.add_argument("--bounds", default="", help="search intervals, e.g. a0=0:0.5,a1=0.5:1.5")
-    k.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs")
+    k.add_argument("--feature", default="trace",
+                   help="what of each trace is compared, comma-separated for several terms: trace "
+                        "(point-wise), arrival, peak, impulse, plateau (default trace)")
+    k.add_argument("--estimator", choices=("windowed", "exact"), default="windowed",
+                   help="gradient estimator: windowed sensitivities averaged over realisations "
+                        "(default; robust through impacts) or the exact gradient of each "
+                        "realisation through the whole rollout (non-chaotic flows)")
+    k.add_argument("--window-steps", type=int,
+                   help="--estimator windowed: steps per window of independent sensitivities "
+                        "(default 50)")
+    k.add_argument("--realisations", type=int,
+                   help="realisations averaged by the estimator (time step jittered over "
+                        "--spread; default 4 windowed, 1 exact)")
+    k.add_argument("--spread", type=float, default=0.02,
+                   help="the realisations' steps cover dt (1 +- spread/2) (default 0.02)")
+    k.add_argument("--perturb", type=float, default=0.0,
+                   help="rms start displacement of the fluid particles, fraction of dx (default 0)")
+    k.add_argument("--no-slices", action="store_true",
+                   help="skip the loss slices through the fit (4 forward runs per coefficient)")
+    k.add_argument("--optimizer", choices=("lbfgs", "adam"),
+                   help="default: lbfgs for --estimator exact, adam for windowed")
     k.add_argument("--lr", type=float, default=0.05, help="Adam learning rate (logit space)")
     k.add_argument("--iterations", type=int, default=20)
     k.add_argument("--chunk", type=int, default=16, help="steps per checkpointed chunk")
@@ -309,8 +330,8 @@ def _cmd_calibrate(args) -> int:
         jax.config.update("jax_enable_x64", True)
     import optax
 
+    from jaxmps import calibration as cal
     from jaxmps.core.validation import ConfigError
-    from jaxmps.run import calibration as cal
 
     from . import make_case, rollout
 
@@ -357,8 +378,22 @@ def _cmd_calibrate(args) -> int:
         for k in fit:  # start values inside the bounds, before anything compiles
             bnd[k].inverse(start.get(k, float(getattr(case.params, k))))
         scale = rho * g * H if (args.nondim and H) else None
+        features = [f.strip() for f in args.feature.split(",") if f.strip()]
+        bad = [f for f in features if f not in {x.value for x in cal.Feature}] or (not features and [""])
+        if bad:
+            raise ConfigError(f"--feature {args.feature!r}: {bad[0]!r} is not one of "
+                              f"{', '.join(x.value for x in cal.Feature)}")
         losses = [cal.TraceLoss(pr, ref, shift=args.shift, window=args.window, t_min=args.t_min,
-                                t_max=args.t_max, scale=scale) for pr, ref in zip(chosen, refs)]
+                                t_max=args.t_max, scale=scale, feature=cal.Feature(f))
+                  for pr, ref in zip(chosen, refs) for f in features]
+        if args.estimator == "exact" and args.window_steps is not None:
+            raise ConfigError("--window-steps is an option of --estimator windowed; the exact "
+                              "estimator has one window, the whole rollout")
+        reals = cal.Realisations(args.realisations if args.realisations is not None
+                                 else 4 if args.estimator == "windowed" else 1,
+                                 spread=args.spread, perturb=args.perturb)
+        estimator = (cal.Windowed(args.window_steps if args.window_steps is not None else 50, reals)
+                     if args.estimator == "windowed" else cal.Exact(reals))
         if args.align is None:  # the fit window must overlap the rollout (checked before compiling)
             times = case.dt * np.arange(1, n_steps + 1)
             for ls in losses:
@@ -368,7 +403,9 @@ def _cmd_calibrate(args) -> int:
     sys.stderr.write(f"jaxmps: calibrate {fit} of {case.name} model={case.cfg.model} "
                      f"dx={case.cfg.l0:g} m dt={case.dt:g} s against "
                      f"{', '.join(f'{r.name} on {p}' for r, p in zip(refs, chosen))}, "
-                     f"{n_steps} steps\n")
+                     f"{n_steps} steps, {args.estimator} estimator"
+                     + (f" (windows of {estimator.window} steps)" if estimator.window else "")
+                     + f", {reals.n} realisation{'s' if reals.n > 1 else ''}\n")
     try:
         if args.align is not None:
             tr = jax.jit(lambda p: rollout(case, p, n_steps, chunk=args.chunk))(
@@ -379,10 +416,15 @@ def _cmd_calibrate(args) -> int:
             sys.stderr.write(f"jaxmps: onset alignment shifts the references by "
                              f"{first.shift:+.4f} s\n")
             losses = [dataclasses.replace(ls, shift=first.shift) for ls in losses]
-        opt = optax.adam(args.lr) if args.optimizer == "adam" else None
-        res = cal.calibrate(case, losses, fit, n_steps, start=start, bounds=bounds, optimizer=opt,
-                            iterations=args.iterations, chunk=args.chunk,
-                            progress=not args.quiet)
+        adam = args.optimizer == "adam" or (args.optimizer is None and args.estimator == "windowed")
+        opt = optax.adam(args.lr) if adam else None
+        res = cal.calibrate(case, losses, fit, n_steps, estimator=estimator, start=start,
+                            bounds=bounds, optimizer=opt, iterations=args.iterations,
+                            chunk=args.chunk, progress=not args.quiet)
+        res.settings["optimizer"] = f"adam(lr={args.lr:g})" if adam else "lbfgs"
+        if not args.no_slices:
+            res.slices = cal.loss_slices(case, losses, res, n_steps, estimator=estimator,
+                                         bounds=bnd, chunk=args.chunk)
     except (ConfigError, cal.CalibrationError) as e:
         return _fail(str(e), FAIL_EXIT if isinstance(e, cal.RolloutFailed) else USAGE_EXIT)
     ts = math.sqrt(H / g) if scale else None

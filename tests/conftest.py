@@ -59,10 +59,10 @@ SHARED_RUNS = {"test_physics", "test_ppe", "test_pressure_models", "test_shiftin
 
 #: notebooks that repeat a test module's compiled configuration run in that module's group,
 #: after it, so that the kernel loads the executables from the persistent cache
-NOTEBOOK_WITH = {"05_calibration.ipynb": "test_calibration"}
+NOTEBOOK_WITH: dict[str, str] = {}
 #: groups by their measured cost (2-core CI, two workers), longest first: handed out in this
 #: order, the workers finish together instead of one idling while the other runs a notebook
-LONGEST_FIRST = ("test_calibration", "test_gradients", "shared_runs", "test_driver",
+LONGEST_FIRST = ("test_calibration", "05_calibration.ipynb", "test_gradients", "shared_runs", "test_driver",
                  "02_pressure_oscillation.ipynb", "test_elastic", "test_wavemaker", "test_fingerprint",
                  "06_parameter_study.ipynb", "04_reef_fsi.ipynb", "03_solitary_wave.ipynb",
                  "test_reliability", "test_io_cli", "01_dam_break.ipynb")

@@ -34,9 +34,9 @@ import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
 import jaxmps.data  # noqa: E402
+from jaxmps import calibration as cal  # noqa: E402
 from jaxmps.analysis import signals  # noqa: E402
 from jaxmps.core.constants import G  # noqa: E402
-from jaxmps.run import calibration as cal  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # benchmarks/: _util
 from _util import RESULTS, add_set, case_keys, write_json  # noqa: E402

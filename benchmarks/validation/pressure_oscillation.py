@@ -49,9 +49,9 @@ import numpy as np  # noqa: E402
 import jaxmps  # noqa: E402
 import jaxmps.data  # noqa: E402
 from jaxmps.analysis import signals  # noqa: E402
+from jaxmps.calibration import load_reference  # noqa: E402
 from jaxmps.core.constants import G  # noqa: E402
 from jaxmps.core.state import Kind, Surface  # noqa: E402
-from jaxmps.run.calibration import load_reference  # noqa: E402
 from jaxmps.run.ensemble import ensemble, grid  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # benchmarks/: _util

@@ -33,8 +33,17 @@ def window_mean(x, width: int, hold_edges: bool = False):
     if hold_edges:
         pad = xp.pad(x, (width // 2, width - 1 - width // 2), mode="edge")
         return xp.convolve(pad, xp.ones(width, x.dtype) / width, mode="valid")
-    k = xp.ones(width, x.dtype)
-    return xp.convolve(x, k, mode="same") / xp.convolve(xp.ones_like(x), k, mode="same")
+    if xp is np:
+        k = np.ones(width, x.dtype)
+        return np.convolve(x, k, mode="same") / np.convolve(np.ones_like(x), k, mode="same")
+    # traced: differences of a cumulative sum over the same windows as the "same" convolution
+    # (samples i - width//2 .. i + (width-1)//2, cut at the ends). XLA's CPU convolution of a
+    # batched (vmapped) trace crashes the process (jaxlib 0.10), and this is O(T) besides.
+    n = x.shape[0]
+    i = np.arange(n)
+    lo, hi = np.maximum(i - width // 2, 0), np.minimum(i + (width - 1) // 2 + 1, n)
+    c = jnp.concatenate([jnp.zeros((1,), x.dtype), jnp.cumsum(x)])
+    return (c[hi] - c[lo]) / jnp.asarray(hi - lo, x.dtype)
 
 
 def samples(t: np.ndarray, window: float) -> int:

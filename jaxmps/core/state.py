@@ -36,7 +36,7 @@ KIND_NAMES = {int(k): k.name.lower() for k in Kind}
 
 
 class Surface(enum.IntEnum):
-    """Boundary flag of the pressure Poisson equation (docs/method.mdtep 6)."""
+    """Boundary flag of the pressure Poisson equation (docs/method.md, step 6)."""
 
     INNER = 0  # unknown of the PPE
     SURFACE = 1  # free surface: Dirichlet p = 0

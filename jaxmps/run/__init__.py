@@ -1,3 +1,2 @@
 """Running cases: the host driver with capacity regrowth, checkpoints and resume
-(:mod:`.driver`), run files (:mod:`.io`), vmapped ensembles (:mod:`.ensemble`) and gradient
-calibration (:mod:`.calibration`)."""
+(:mod:`.driver`), run files (:mod:`.io`) and vmapped ensembles (:mod:`.ensemble`)."""

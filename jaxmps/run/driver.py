@@ -346,14 +346,14 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
 
 
 def rollout(case: Case, params, n_steps: int, *, chunk: int = 16, state=None,
-            checkpoint: bool = True) -> dict[str, jax.Array]:
+            checkpoint: bool = True, window: int | None = None) -> dict[str, jax.Array]:
     """Pure, jit-compatible and differentiable rollout of ``n_steps`` steps.
 
     The steps are grouped into chunks of ``chunk`` steps; each chunk is wrapped in
     ``jax.checkpoint`` so reverse-mode memory is (n_steps / chunk) states plus one chunk's
     per-step residuals (about 33 MB per step for the dam break at dx = 0.02, ~1,400 particles:
     a 1,000-step gradient needs ~0.6 GB of XLA buffers at the default chunk = 16; see
-    ``benchmarks/bench_gradient.py``). Forward-only use is unaffected by ``chunk``.
+    ``benchmarks/perf/bench_gradient.py``). Forward-only use is unaffected by ``chunk``.
     Neighbour indices, surface flags and collision triggers are discrete and carry no gradient
     (``stop_gradient``); the pressure solve is differentiated through its adjoint linear solve
     (``lax.custom_linear_solve``, CG to the same ``cg_tol``), never by unrolling CG.
@@ -362,6 +362,8 @@ def rollout(case: Case, params, n_steps: int, *, chunk: int = 16, state=None,
       case: static structure and initial state (``state`` overrides the latter).
       params: traced :class:`~jaxmps.params.Params`.
       n_steps: number of steps (static).
+      window: cut the gradient every ``window`` steps (windowed sensitivities for chaotic
+        flows, see :func:`rollout_static`); None = the exact gradient through every step.
 
     Returns:
       dict name -> (n_steps, ...) arrays: every probe, the diagnostics, ``time``, and
@@ -371,18 +373,34 @@ def rollout(case: Case, params, n_steps: int, *, chunk: int = 16, state=None,
     s0 = case.state if state is None else state
     check_coarse_layout(s0.coarse, case.cfg)  # shapes only: also under an outer jit
     return rollout_static(case.cfg, case.probes, s0, params, n_steps,
-                          chunk=chunk, checkpoint=checkpoint)
+                          chunk=chunk, checkpoint=checkpoint, window=window)
 
 
 def rollout_static(cfg, probes, s0, params, n_steps: int, *, chunk: int = 16,
-                   checkpoint: bool = True) -> dict[str, jax.Array]:
+                   checkpoint: bool = True, window: int | None = None) -> dict[str, jax.Array]:
     """:func:`rollout` from its static parts (config and probes) and the initial state
     ``s0``: for compiled functions cached on the static parts, which take the state as an
-    argument (``ensemble``, ``calibration``)."""
+    argument (``ensemble``, ``calibration``).
+
+    ``window`` (steps) cuts the gradient at every multiple of ``window`` steps: the state entering
+    a window is a constant to differentiation (``jax.lax.stop_gradient``), so the derivative of a
+    trace sample with respect to ``params`` is its sensitivity within its own window only (multiple
+    shooting without continuity constraints; the values are unchanged). The chunk is then the
+    largest divisor of ``window`` not above ``chunk``."""
+    if window is not None:
+        if window < 1:
+            raise ValueError(f"window={window}: need at least one step per window")
+        chunk = max(d for d in range(1, min(chunk, window) + 1) if window % d == 0)
     length = min(chunk, n_steps)
     n_chunks = math.ceil(n_steps / length)
+    per_window = None if window is None else window // length
 
     def one_chunk(s, c):
+        if per_window is not None:
+            cut = (c % per_window) == 0
+            s = jax.tree_util.tree_map(
+                lambda a: jnp.where(cut, jax.lax.stop_gradient(a), a)
+                if jnp.issubdtype(a.dtype, jnp.inexact) else a, s)
         n_valid = jnp.minimum(length, n_steps - c * length)
         return scan_steps(s, params, cfg, probes, length, n_valid)
 

@@ -292,7 +292,10 @@ def diagnostics(state: ParticleState, sc: Scratch, cfg: StaticConfig, prm: Param
         x_new, u_new, status, nbr = sc.x, sc.u, sc.status, sc.nbr
         pairs_new = ops.make_pairs(x_new, sc.near_nbr, state.active, sc.near.valid)  # same table
         pnd_new = ops.number_density(ops.weight(pairs_new, cfg.re_pnd * cfg.l0), state.capacity)
-        speed = jnp.sqrt(jnp.sum(jnp.where(sc.fluid[:, None], u_new, 0.0) ** 2, axis=1))
+        # a diagnostic, cut from differentiation: sqrt's derivative at a speed of exactly 0
+        # (a wall row, a particle at rest) is infinite, and 0 * inf would poison the gradient
+        u_diag = jax.lax.stop_gradient(u_new)
+        speed = jnp.sqrt(jnp.sum(jnp.where(sc.fluid[:, None], u_diag, 0.0) ** 2, axis=1))
         courant = jnp.max(speed) * prm.dt / cfg.l0
         status = set_status(status, Status.COURANT, courant > cfg.courant_max)
         finite = (jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(u_new))

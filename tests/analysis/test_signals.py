@@ -79,3 +79,24 @@ def test_the_corrected_settings_apply_to_any_case_after_an_experiment_and_under_
     assert jaxmps.make_case("dam_break", dx=0.04).cfg.re_grad == 2.1  # the study's, unchanged
     with pytest.raises(jaxmps.ConfigError, match="did you mean 'corrected'"):
         jaxmps.make_case("solitary_wave", preset="corected", dx=0.04)
+
+
+def test_window_mean_traced_equals_numpy_under_jit_and_vmap():
+    """The traced moving average (cumulative-sum differences) is the NumPy one (convolution),
+    ends included, and runs batched: a vmapped XLA convolution of this size crashed the CPU
+    backend, and calibration losses smooth every realisation's trace at once."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxmps.analysis.signals import window_mean
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(3, 50))
+    for width in (2, 5, 20, 50, 80):
+        got = jax.jit(jax.vmap(lambda y, w=width: window_mean(y, w)))(jnp.asarray(x))
+        want = np.stack([window_mean(r, width) for r in x])
+        np.testing.assert_allclose(np.asarray(got), want, rtol=1e-12, atol=1e-12)
+    # a constant stays constant up to the ends, and the gradient is the transposed average
+    np.testing.assert_allclose(np.asarray(window_mean(jnp.ones(9), 4)), 1.0)
+    g = jax.grad(lambda y: window_mean(y, 3)[4])(jnp.zeros(9))
+    np.testing.assert_allclose(np.asarray(g), [0, 0, 0, 1 / 3, 1 / 3, 1 / 3, 0, 0, 0])

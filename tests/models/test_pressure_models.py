@@ -223,8 +223,8 @@ def test_cone_scan_needs_the_centroid_check_and_fits_the_pnd_radius():
 def test_grad_correction_on_a_case_built_without_it_is_a_config_error():
     """The corrected gradient is compiled in at build time: asking a case built without it for
     grad_correction > 0 (simulate, ensemble, calibrate) names the fix instead of ignoring it."""
+    from jaxmps import calibration as cal
     from jaxmps.core.validation import ConfigError
-    from jaxmps.run import calibration as cal
     from jaxmps.run.ensemble import ensemble, grid
 
     case = jaxmps.make_case("hydrostatic", dx=0.04, model="ip2", tank_width=0.3, depth=0.3,

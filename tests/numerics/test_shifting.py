@@ -122,7 +122,7 @@ def test_case_switch_and_tank_at_rest(shifted_tank, hydro_case):
 def test_shift_on_a_case_built_without_it_is_an_error(hydro_case):
     """The phase is compiled in at build time: asking a case built with shift = 0 for shift > 0
     (simulate, ensemble, calibrate) is a ConfigError naming the fix, never a silent no-op."""
-    from jaxmps.run.calibration import Trace, TraceLoss, calibrate
+    from jaxmps.calibration import Trace, TraceLoss, calibrate
     from jaxmps.run.ensemble import ensemble, grid
 
     with pytest.raises(jaxmps.ConfigError, match="make_case"):

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import jaxmps
+from jaxmps import calibration as cal
 from jaxmps import cli, data
 from jaxmps.analysis.signals import window_mean
-from jaxmps.run import calibration as cal
 from jaxmps.run.ensemble import ensemble, grid
 
 REF = os.path.dirname(data.path("koshizuka_oka_1996_surge_mps"))  # the bundled reference data
@@ -77,7 +77,8 @@ def test_twin_experiment_recovers_ip1_a0_a1(twin):
     rollout's adjoint gradient recovers both within 2 % (in practice to ~1e-6)."""
     case, ref = twin
     res = cal.calibrate(case, cal.TraceLoss("bottom_pressure", ref), ("a0", "a1"), N_STEPS,
-                        start={"a0": 0.2, "a1": 0.6}, iterations=25, tol=1e-8, progress=False)
+                        estimator=cal.Exact(), start={"a0": 0.2, "a1": 0.6}, iterations=25,
+                        tol=1e-8, progress=False)
     assert res.loss_best < 1e-3 * res.loss_initial
     assert res.best["a0"] == pytest.approx(0.096, rel=0.02)
     assert res.best["a1"] == pytest.approx(0.96, rel=0.02)
@@ -102,11 +103,18 @@ def test_calibrate_command(twin, tmp_path, capsys):
     out = tmp_path / "rep"
     # same structure as the twin experiment: reuses its compiled iteration
     assert cli.main(common + ["--fit", "a0,a1", "--start", "a0=0.15,a1=0.8", "--iterations", "3",
+                              "--estimator", "exact",
                               "--t-end", str(N_STEPS * case.dt), "--out", str(out)]) == 0
     rep = json.loads((out / "calibration.json").read_text())
     assert rep["fit"] == ["a0", "a1"] and rep["iterations"] == 3
     assert rep["loss_best"] < rep["loss_initial"]
     assert (out / "trace.png").stat().st_size > 0 and (out / "loss.png").stat().st_size > 0
+    assert rep["settings"]["estimator"] == "exact" and rep["settings"]["optimizer"] == "lbfgs"
+    # the slice through the fit: the best value and +-10 %, +-20 % of it; its middle is the
+    # best iterate's loss
+    sl = rep["slices"]["a0"]
+    assert len(sl["values"]) == 5 and sl["values"][2] == pytest.approx(rep["best"]["a0"])
+    assert sl["loss"][2] == pytest.approx(rep["loss_best"], rel=1e-9)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,226 @@
+"""The calibration objective: the mean over realisations of the loss of a rollout, as a compiled
+function of the coefficients, with the gradient of its :class:`~jaxmps.calibration.estimators.
+Estimator`.
+
+:func:`setup` does the host work once (each realisation's time grid, the references on it, the
+stacked inputs); :func:`compiled_loss` is cached on everything static, so calibrations, loss
+slices and studies with the same case structure share one compilation. :class:`Objective` binds
+the two for direct use: ``obj(values) -> (loss, gradient, per-realisation losses)``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxmps.calibration.errors import RolloutFailed
+from jaxmps.calibration.estimators import Estimator, Exact
+from jaxmps.calibration.loss import as_losses, total
+from jaxmps.core.params import Params
+from jaxmps.run.ensemble import grid
+
+AXIS = "realisations"
+
+
+@dataclasses.dataclass(frozen=True)
+class Setup:
+    """The static key of :func:`compiled_loss` and its traced inputs.
+
+    Attributes:
+      key: hashable (cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state).
+      states: (R, ...) stacked start states, or the single start state (``batched_state`` False).
+      bases: ``Params`` with (R,) leaves: the realisations' coefficients (their own dt).
+      data: per loss term, the (R, ...) stacked arrays of :meth:`TraceLoss.data`.
+      times: (R, T) s, each realisation's sample times; nominal: (T,) s at the base dt.
+    """
+
+    key: tuple
+    states: object
+    bases: Params
+    data: tuple
+    times: np.ndarray
+    nominal: np.ndarray
+
+
+def setup(case, loss, fit: Sequence[str], n_steps: int, estimator: Estimator, *,
+          base: Params | None = None, chunk: int = 16) -> Setup:
+    """Everything host-side of the objective of ``case`` (see :class:`Setup`)."""
+    losses = as_losses(loss)
+    base = case.params if base is None else base
+    dt = float(base.dt)
+    steps = estimator.realisations.steps(dt)
+    bases, _ = grid(base, dt=steps)
+    t0 = float(case.state.time)
+    k = np.arange(1, n_steps + 1)
+    times = t0 + steps[:, None] * k[None, :]
+    statics = tuple(ls.static(dt) for ls in losses)
+    data = tuple(
+        jax.tree_util.tree_map(lambda *a: jnp.stack(a),
+                               *[ls.data(tr, st) for tr in times])
+        for ls, st in zip(losses, statics))
+    states = estimator.realisations.states(case.state, float(case.cfg.l0))
+    key = (case.cfg, case.probes, tuple(ls.probe for ls in losses), statics, tuple(fit), n_steps,
+           chunk, estimator.window_for(n_steps), states is not None)
+    return Setup(key, case.state if states is None else states, bases, data, times, t0 + dt * k)
+
+
+def _member(key: tuple):
+    """``(one, in_axes)``: the loss of one realisation and the ``vmap`` axes of its inputs."""
+    from jaxmps.run.driver import rollout_static
+
+    cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state = key
+    cfg_b = cfg.replace(batch_axis=AXIS)  # realisations rebuild neighbour lists together
+
+    def one(values, state, base, data):
+        traces = rollout_static(cfg_b, probes, state, base.replace(**values), n_steps,
+                                chunk=chunk, window=window)
+        return total(traces, targets, statics, data), traces
+
+    return one, (None, 0 if batched_state else None, 0, 0)
+
+
+@functools.lru_cache(maxsize=32)
+def compiled_loss(key: tuple):
+    """``f(values, states, bases, data) -> (mean loss, (per-realisation losses, traces))``, jitted
+    and differentiable in ``values`` (name -> 0-d coefficient); ``traces`` have a leading
+    realisation axis. The gradient of ``f`` is the estimator's (windows cut by
+    :func:`~jaxmps.run.driver.rollout_static`)."""
+    one, in_axes = _member(key)
+
+    def f(values, states, bases, data):
+        vals, traces = jax.vmap(one, in_axes=in_axes, axis_name=AXIS)(values, states, bases, data)
+        return jnp.mean(vals), (vals, traces)
+
+    return jax.jit(f)
+
+
+@functools.lru_cache(maxsize=32)
+def compiled_members(key: tuple):
+    """``g(values, states, bases, data) -> (losses (R,), gradients name -> (R,))``: each
+    realisation's loss and estimated gradient (their means are :func:`compiled_loss`'s), for
+    the bias and variance of an estimator against the ensemble size."""
+    one, in_axes = _member(key)
+
+    def vg(v, s, b, d):
+        (val, traces), g = jax.value_and_grad(one, has_aux=True)(v, s, b, d)
+        return val, traces["status"][-1], g
+
+    return jax.jit(jax.vmap(vg, in_axes=in_axes, axis_name=AXIS))
+
+
+#: how many times an objective grows its neighbour capacities before giving up
+MAX_GROWTH = 4
+
+
+def growable(status) -> int:
+    """The overflow bits of (R,) final ``status`` that growing the capacities cures, or 0 when
+    there are none or other failures are among them."""
+    from jaxmps.core.state import GROWABLE
+
+    bits = int(np.bitwise_or.reduce(np.asarray(status).ravel()))
+    return bits & GROWABLE if bits and not bits & ~GROWABLE else 0
+
+
+def grown_case(case, status):
+    """``case`` with the capacities named by the overflow bits of ``status`` grown 1.5x (the
+    capacities are static inside a compiled rollout; the host grows them and compiles again)."""
+    from jaxmps.cases.registry import regrow
+
+    cfg, state = regrow(case.cfg, case.state, growable(status))
+    return dataclasses.replace(case, cfg=cfg, state=state)
+
+
+def check_status(status, values: dict) -> None:
+    """Raise :class:`RolloutFailed` naming the cause when any realisation's final status bits
+    (``status``, (R,)) are set: its steps after the failure were skipped, so its loss and
+    gradient would be silently wrong."""
+    from jaxmps.core.state import status_message
+
+    bits = int(np.bitwise_or.reduce(np.asarray(status).ravel()))
+    if bits:
+        failed = int(np.sum(np.asarray(status) != 0))
+        raise RolloutFailed(f"{failed} of {np.size(status)} realisation(s) fail at "
+                            f"{ {k: float(v) for k, v in values.items()} }: {status_message(bits)}")
+
+
+class Objective:
+    """The objective of a calibration as a function of coefficient values.
+
+    ``obj = Objective(case, loss, ("a0", "a1"), n_steps, estimator=Windowed())``, then
+    ``loss, grad, members = obj({"a0": 0.1, "a1": 0.9})``: the ensemble-mean loss, the estimated
+    gradient (name -> float) and the (R,) per-realisation losses; ``obj.value(values)`` evaluates
+    the loss alone (forward only), ``obj.traces(values)`` the (R, T) traces."""
+
+    def __init__(self, case, loss, fit: Sequence[str], n_steps: int, *,
+                 estimator: Estimator | None = None, base: Params | None = None, chunk: int = 16):
+        self.fit = tuple(fit)
+        self.estimator = estimator or Exact()
+        self.base = case.params if base is None else base
+        self._spec = (loss, n_steps, chunk)
+        self._build(case)
+
+    def _build(self, case):
+        loss, n_steps, chunk = self._spec
+        self.case = case
+        self.parts = setup(case, loss, self.fit, n_steps, self.estimator, base=self.base,
+                           chunk=chunk)
+        #: the compiled ``f(values, *inputs)`` of :func:`compiled_loss`
+        self.function = compiled_loss(self.parts.key)
+        self._vg = jax.jit(jax.value_and_grad(self.function, has_aux=True))
+
+    def _run(self, run, values):
+        """``run()`` -> (result, (R,) final status), again on grown capacities after an overflow
+        (at most :data:`MAX_GROWTH` times); raises :class:`RolloutFailed` on any other failure."""
+        for attempt in range(MAX_GROWTH + 1):
+            out, status = run()
+            if not growable(status) or attempt == MAX_GROWTH:
+                check_status(status, values)
+                return out
+            self._build(grown_case(self.case, status))
+
+    def coefficients(self, values: dict) -> dict:
+        """``values`` (name -> number) as the 0-d arrays ``function`` takes."""
+        return {k: jnp.asarray(values[k], getattr(self.base, k).dtype) for k in self.fit}
+
+    @property
+    def inputs(self) -> tuple:
+        """(states, bases, data): the traced inputs of ``function`` after the coefficients."""
+        p = self.parts
+        return p.states, p.bases, p.data
+
+    def __call__(self, values: dict) -> tuple[float, dict[str, float], np.ndarray]:
+        def run():
+            (val, (vals, traces)), g = self._vg(self.coefficients(values), *self.inputs)
+            return (val, vals, g), traces["status"][:, -1]
+
+        val, vals, g = self._run(run, values)
+        return float(val), {k: float(v) for k, v in g.items()}, np.asarray(vals)
+
+    def members(self, values: dict) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Each realisation's loss (R,) and estimated gradient (name -> (R,))."""
+        def run():
+            vals, status, g = compiled_members(self.parts.key)(self.coefficients(values), *self.inputs)
+            return (vals, g), status
+
+        vals, g = self._run(run, values)
+        return np.asarray(vals), {k: np.asarray(v) for k, v in g.items()}
+
+    def value(self, values: dict) -> float:
+        """The ensemble-mean loss (forward only)."""
+        def run():
+            val, (_, traces) = self.function(self.coefficients(values), *self.inputs)
+            return val, traces["status"][:, -1]
+
+        return float(self._run(run, values))
+
+    def traces(self, values: dict) -> dict:
+        """Every realisation's traces (name -> (R, T, ...)), status included (not checked)."""
+        return self.function(self.coefficients(values), *self.inputs)[1][1]
+
+
+__all__ = ["AXIS", "MAX_GROWTH", "Objective", "Setup", "check_status", "compiled_loss", "compiled_members",
+           "grown_case", "growable", "setup"]

@@ -73,16 +73,20 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--feature", default="trace",
                    help="what of each trace is compared, comma-separated for several terms: trace "
                         "(point-wise), arrival, peak, impulse, plateau (default trace)")
-    k.add_argument("--estimator", choices=("windowed", "exact"), default="windowed",
-                   help="gradient estimator: windowed sensitivities averaged over realisations "
-                        "(default; robust through impacts) or the exact gradient of each "
-                        "realisation through the whole rollout (non-chaotic flows)")
+    k.add_argument("--estimator", choices=("differences", "windowed", "exact"), default="differences",
+                   help="gradient estimator: central differences of the mean loss over "
+                        "realisations (default; robust through impacts), windowed sensitivities "
+                        "averaged over realisations, or the exact gradient of each realisation "
+                        "through the whole rollout (non-chaotic flows)")
+    k.add_argument("--step", type=float,
+                   help="--estimator differences: the difference step in logit units (default 0.1, "
+                        "about 10 %% of a coefficient)")
     k.add_argument("--window-steps", type=int,
                    help="--estimator windowed: steps per window of independent sensitivities "
                         "(default 50)")
     k.add_argument("--realisations", type=int,
                    help="realisations averaged by the estimator (time step jittered over "
-                        "--spread; default 4 windowed, 1 exact)")
+                        "--spread; default 4 differences and windowed, 1 exact)")
     k.add_argument("--spread", type=float, default=0.02,
                    help="the realisations' steps cover dt (1 +- spread/2) (default 0.02)")
     k.add_argument("--perturb", type=float, default=0.0,
@@ -90,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--no-slices", action="store_true",
                    help="skip the loss slices through the fit (4 forward runs per coefficient)")
     k.add_argument("--optimizer", choices=("lbfgs", "adam"),
-                   help="default: lbfgs for --estimator exact, adam for windowed")
+                   help="default: lbfgs for --estimator exact, adam for the others")
     k.add_argument("--lr", type=float, default=0.05, help="Adam learning rate (logit space)")
     k.add_argument("--iterations", type=int, default=20)
     k.add_argument("--chunk", type=int, default=16, help="steps per checkpointed chunk")
@@ -386,14 +390,20 @@ def _cmd_calibrate(args) -> int:
         losses = [cal.TraceLoss(pr, ref, shift=args.shift, window=args.window, t_min=args.t_min,
                                 t_max=args.t_max, scale=scale, feature=cal.Feature(f))
                   for pr, ref in zip(chosen, refs) for f in features]
-        if args.estimator == "exact" and args.window_steps is not None:
-            raise ConfigError("--window-steps is an option of --estimator windowed; the exact "
-                              "estimator has one window, the whole rollout")
+        if args.estimator != "windowed" and args.window_steps is not None:
+            raise ConfigError(f"--window-steps is an option of --estimator windowed, not "
+                              f"{args.estimator}")
+        if args.estimator != "differences" and args.step is not None:
+            raise ConfigError(f"--step is an option of --estimator differences, not {args.estimator}")
+        if args.estimator == "differences" and args.optimizer == "lbfgs":
+            raise ConfigError("--optimizer lbfgs needs gradients by reverse mode for its line "
+                              "search: use it with --estimator exact or windowed, or keep adam")
         reals = cal.Realisations(args.realisations if args.realisations is not None
-                                 else 4 if args.estimator == "windowed" else 1,
+                                 else 1 if args.estimator == "exact" else 4,
                                  spread=args.spread, perturb=args.perturb)
-        estimator = (cal.Windowed(args.window_steps if args.window_steps is not None else 50, reals)
-                     if args.estimator == "windowed" else cal.Exact(reals))
+        estimator = {"windowed": lambda: cal.Windowed(50 if args.window_steps is None else args.window_steps, reals),
+                     "differences": lambda: cal.Differences(0.1 if args.step is None else args.step, reals),
+                     "exact": lambda: cal.Exact(reals)}[args.estimator]()
         if args.align is None:  # the fit window must overlap the rollout (checked before compiling)
             times = case.dt * np.arange(1, n_steps + 1)
             for ls in losses:
@@ -405,6 +415,7 @@ def _cmd_calibrate(args) -> int:
                      f"{', '.join(f'{r.name} on {p}' for r, p in zip(refs, chosen))}, "
                      f"{n_steps} steps, {args.estimator} estimator"
                      + (f" (windows of {estimator.window} steps)" if estimator.window else "")
+                     + (f" (step {estimator.step:g})" if args.estimator == "differences" else "")
                      + f", {reals.n} realisation{'s' if reals.n > 1 else ''}\n")
     try:
         if args.align is not None:
@@ -416,7 +427,7 @@ def _cmd_calibrate(args) -> int:
             sys.stderr.write(f"jaxmps: onset alignment shifts the references by "
                              f"{first.shift:+.4f} s\n")
             losses = [dataclasses.replace(ls, shift=first.shift) for ls in losses]
-        adam = args.optimizer == "adam" or (args.optimizer is None and args.estimator == "windowed")
+        adam = args.optimizer == "adam" or (args.optimizer is None and args.estimator != "exact")
         opt = optax.adam(args.lr) if adam else None
         res = cal.calibrate(case, losses, fit, n_steps, estimator=estimator, start=start,
                             bounds=bounds, optimizer=opt, iterations=args.iterations,

@@ -184,6 +184,38 @@ def part_validate(a, keys):
     return rows
 
 
+def part_differences(a, keys):
+    """The difference estimator on realisations other than the finite-difference reference's
+    (time steps over +-1.5 % instead of +-1 %), for several steps h and ensemble sizes."""
+    rows = []
+    n = a.steps
+    for model in a.twin_models:
+        case = make(model, keys)
+        fit = FIT[model]
+        loss = loss_of(case, reference(case, n))
+        values = {k: off(k, 1.1) for k in fit}
+        fwd = cal.Objective(case, loss, fit, n, estimator=cal.Exact(cal.Realisations(a.realisations, spread=a.spread)))
+        fd = {}
+        for k in fit:
+            h = a.fd_step * (values[k] - (1.0 if k == "c" else 0.0))
+            fd[k] = (fwd.value({**values, k: values[k] + h}) - fwd.value({**values, k: values[k] - h})) / (2 * h)
+        fd_vec = np.array([fd[k] for k in fit])
+        print(model, "FD of the ensemble mean", fd, flush=True)
+        for h, r in a.diff_settings:
+            est = cal.Differences(h, cal.Realisations(r, spread=1.5 * a.spread))
+            t = time.perf_counter()
+            val, g, members = cal.Objective(case, loss, fit, n, estimator=est)(values)
+            est_vec = np.array([g[k] for k in fit])
+            cos = float(est_vec @ fd_vec / (np.linalg.norm(est_vec) * np.linalg.norm(fd_vec)))
+            row = {"model": model, "step": h, "realisations": r, "fd": fd, "estimate": g,
+                   "cosine": cos, "sign_match": bool(np.all(np.sign(est_vec) == np.sign(fd_vec))),
+                   "rel_error": (np.abs(est_vec - fd_vec) / np.abs(fd_vec)).tolist(),
+                   "loss": val, "member_losses": members.tolist(), "wall_s": time.perf_counter() - t}
+            rows.append(row)
+            print(model, "h", h, "R", r, "cos", cos, g, flush=True)
+    return rows
+
+
 def part_twin(a, keys):
     rows = []
     n = a.steps
@@ -192,7 +224,9 @@ def part_twin(a, keys):
         fit = FIT[model]
         ref = reference(case, n)
         start = {k: off(k, 1.5) for k in fit}
-        est = cal.Windowed(a.window, cal.Realisations(a.twin_realisations, spread=a.spread))
+        reals = cal.Realisations(a.twin_realisations, spread=a.spread)
+        est = (cal.Differences(a.diff_step, reals) if a.twin_estimator == "differences"
+               else cal.Windowed(a.window, reals))
         res = cal.calibrate(case, loss_of(case, ref), fit, n, estimator=est, start=start,
                             iterations=a.iterations, progress=False)
         err = {k: res.best[k] / TRUTH[k] - 1 if k != "c" else (res.best[k] - 1) / (TRUTH[k] - 1) - 1
@@ -209,7 +243,7 @@ def part_twin(a, keys):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", nargs="+", default=["horizon", "lyapunov"],
-                    choices=("horizon", "lyapunov", "validate", "twin"))
+                    choices=("horizon", "lyapunov", "validate", "differences", "twin"))
     add_set(ap, DEFAULTS, "dam_break keys")
     ap.add_argument("--models", nargs="+", default=["ip1", "ip2", "bp"])
     ap.add_argument("--horizons", type=int, nargs="+", default=[100, 300, 1000])
@@ -223,11 +257,16 @@ def main(argv=None) -> int:
     ap.add_argument("--twin-models", nargs="+", default=["ip1", "ip2"])
     ap.add_argument("--twin-realisations", type=int, default=4)
     ap.add_argument("--iterations", type=int, default=15)
+    ap.add_argument("--twin-estimator", choices=("differences", "windowed"), default="differences")
+    ap.add_argument("--diff-step", type=float, default=0.1, help="twin: the difference step (logits)")
+    ap.add_argument("--diff-settings", nargs="+", default=["0.1:4", "0.2:4", "0.1:8"],
+                    help="differences: STEP:REALISATIONS pairs")
     ap.add_argument("--out", default=RESULTS)
     a = ap.parse_args(argv)
     keys = case_keys(a, DEFAULTS)
+    a.diff_settings = [(float(x.split(":")[0]), int(x.split(":")[1])) for x in a.diff_settings]
     parts = {"horizon": part_horizon, "lyapunov": part_lyapunov, "validate": part_validate,
-             "twin": part_twin}
+             "differences": part_differences, "twin": part_twin}
     for p in a.part:
         t = time.perf_counter()
         rows = parts[p](a, keys)

@@ -11,7 +11,8 @@ The pieces compose like optax transformations:
   time grid (moving-average smoothing, a fit window, point-wise or on a :class:`Feature`:
   arrival, first peak, impulse, plateau);
 - :mod:`.estimators`: which gradient the fit follows: :class:`Exact` (through the whole
-  rollout) or :class:`Windowed` (multiple shooting), each averaged over :class:`Realisations`;
+  rollout), :class:`Windowed` (multiple shooting) or :class:`Differences` (central differences of
+  the ensemble-mean loss), each averaged over :class:`Realisations`;
 - :mod:`.objective`: the ensemble-mean loss as one compiled function, :class:`Objective`;
 - :mod:`.fit`: :func:`calibrate`, an optax loop with one compiled iteration, and
   :func:`loss_slices`; :mod:`.report`: the JSON and figures.
@@ -23,7 +24,14 @@ implicitly (adjoint solve with the same CG tolerance ``cg_tol``).
 """
 from jaxmps.calibration.bounds import DEFAULT_BOUNDS, Bounds, constrain, make_bounds, unconstrain
 from jaxmps.calibration.errors import CalibrationError, GradientOverflow, RolloutFailed
-from jaxmps.calibration.estimators import Estimator, Exact, Realisations, Windowed, default_estimator
+from jaxmps.calibration.estimators import (
+    Differences,
+    Estimator,
+    Exact,
+    Realisations,
+    Windowed,
+    default_estimator,
+)
 from jaxmps.calibration.fit import CalibrationResult, calibrate, loss_slices
 from jaxmps.calibration.loss import Feature, TraceLoss, feature_of, misfit, value
 from jaxmps.calibration.objective import Objective
@@ -31,7 +39,7 @@ from jaxmps.calibration.reference import Trace, load_reference, onset_time
 from jaxmps.calibration.report import report
 
 __all__ = [
-    "Bounds", "CalibrationError", "CalibrationResult", "DEFAULT_BOUNDS", "Estimator", "Exact", "Feature",
+    "Bounds", "CalibrationError", "CalibrationResult", "DEFAULT_BOUNDS", "Differences", "Estimator", "Exact", "Feature",
     "GradientOverflow", "Objective", "Realisations", "RolloutFailed", "Trace", "TraceLoss", "Windowed",
     "calibrate", "constrain", "default_estimator", "feature_of", "load_reference", "loss_slices",
     "make_bounds", "misfit", "onset_time", "report", "unconstrain", "value",

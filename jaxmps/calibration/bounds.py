@@ -37,6 +37,11 @@ class Bounds:
     def forward(self, z):
         return self.lo + (self.hi - self.lo) * jax.nn.sigmoid(z)
 
+    def derivative(self, z):
+        """dv/dz at ``z``."""
+        s = jax.nn.sigmoid(z)
+        return (self.hi - self.lo) * s * (1.0 - s)
+
     def inverse(self, v):
         f = (np.asarray(v, float) - self.lo) / (self.hi - self.lo)
         if not 0.0 < f < 1.0:

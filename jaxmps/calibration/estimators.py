@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -84,9 +86,14 @@ class Realisations:
 
 class Estimator(abc.ABC):
     """A gradient estimator: the window (steps) at which the rollout's gradient is cut, or None,
-    and the realisations it averages over."""
+    the realisations it averages over, and how it turns a loss into a value and a gradient."""
 
     realisations: Realisations
+
+    def value_and_grad(self, f: Callable) -> Callable:
+        """``f(x, *inputs) -> (loss, aux)`` (x: name -> 0-d variable) to ``vg(x, *inputs) ->
+        ((loss, aux), gradient)``; reverse mode through the (cut) rollout by default."""
+        return jax.value_and_grad(f, has_aux=True)
 
     @property
     @abc.abstractmethod
@@ -130,6 +137,55 @@ class Windowed(Estimator):
     @property
     def window(self) -> int:
         return int(self.window_steps)
+
+
+@dataclasses.dataclass(frozen=True)
+class Differences(Estimator):
+    """Central differences of the ensemble-mean loss, ``(L(x + h e_k) - L(x - h e_k)) / 2h`` along
+    each unconstrained variable (``h`` = ``step``; in a calibration the variables are the logits
+    of the bounds, so h = 0.1 moves a coefficient by about 10 % of its distance to the nearer
+    bound), every realisation run at all 2P + 1 points in one batch.
+
+    A forward-only estimator of the gradient of the loss *smoothed over the step and the
+    realisations*: it neither explodes nor loses the slow response of the flow to the
+    coefficients, which the windowed sensitivities do when the tangent dynamics grow faster than
+    the flow responds (``docs/results/calibration.md``). Cost per iteration: (2P + 1) R forward
+    rollouts and no reverse pass (memory of a forward run). The finite step is a smoothing scale
+    (Spall 1992, IEEE TAC 37:332, for the simultaneous-perturbation form; here the coordinate
+    form, exact for P <= 3 coefficients at the same cost order)."""
+
+    step: float = 0.1
+    realisations: Realisations = Realisations(n=4)
+
+    def __post_init__(self):
+        if not 0.0 < self.step <= 1.0:
+            raise ConfigError(f"step={self.step:g}: the difference step in logit units must lie "
+                              f"in (0, 1] (0.1 moves a coefficient by about 10 %)")
+
+    @property
+    def window(self) -> None:
+        return None
+
+    def value_and_grad(self, f: Callable) -> Callable:
+        h = float(self.step)
+
+        def vg(x, *inputs):
+            names = sorted(x)
+            p = len(names)
+            offsets = np.concatenate([np.zeros((1, p)), h * np.eye(p), -h * np.eye(p)])
+            xs = {k: x[k] + jnp.asarray(offsets[:, i], x[k].dtype) for i, k in enumerate(names)}
+            vals, aux = jax.vmap(lambda xx: f(xx, *inputs))(xs)
+            grad = {k: (vals[1 + i] - vals[1 + p + i]) / (2.0 * h) for i, k in enumerate(names)}
+            members, traces = aux
+            # a failure at any point spoils the differences: OR the status bits over the points
+            status = functools.reduce(jnp.bitwise_or, [traces["status"][m] for m in range(2 * p + 1)])
+            centre = jax.tree_util.tree_map(lambda a: a[0], traces)
+            return (vals[0], (members[0], {**centre, "status": status})), grad
+
+        return vg
+
+    def describe(self) -> dict:
+        return {**super().describe(), "step": self.step}
 
 
 def default_estimator() -> Estimator:

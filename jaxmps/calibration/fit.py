@@ -85,7 +85,7 @@ class CalibrationResult:
 
 
 @functools.lru_cache(maxsize=16)
-def _iteration(key, bounds, optimizer):
+def _iteration(key, bounds, optimizer, estimator):
     """One compiled optimiser iteration for the objective ``key`` (see
     :func:`~jaxmps.calibration.objective.compiled_loss`); ``optimizer`` an optax transformation,
     or None for L-BFGS. The line search's evaluations use the same cut rollout, so their
@@ -101,7 +101,7 @@ def _iteration(key, bounds, optimizer):
     fz_jit = jax.jit(fz)
 
     def step(z, opt_state, states, bases, data):
-        (val, (vals, traces)), g = jax.value_and_grad(fz_jit, has_aux=True)(z, states, bases, data)
+        (val, (vals, traces)), g = estimator.value_and_grad(fz_jit)(z, states, bases, data)
         updates, opt_state = opt.update(
             g, opt_state, z, value=val, grad=g,
             value_fn=lambda zz: fz_jit(zz, states, bases, data)[0])
@@ -187,7 +187,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
     base = case.params.replace(**(start or {}))
     parts = setup(case, losses, fit, n_steps, estimator, base=base, chunk=chunk)
     z = unconstrain(fit, bnd, base)
-    opt, step_fn = _iteration(parts.key, tuple(sorted(bnd.items())), optimizer)
+    opt, step_fn = _iteration(parts.key, tuple(sorted(bnd.items())), optimizer, estimator)
     step = lambda z, o: step_fn(z, o, parts.states, parts.bases, parts.data)  # noqa: E731
     # strip weak types from the initial optimiser state (optax's line-search info starts
     # weakly typed), else the second iteration would compile the step a second time
@@ -211,7 +211,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
             # capacities are static inside the compiled rollout: grow them, compile, redo
             case, growth = grown_case(case, np.asarray(traces["status"])[:, -1]), growth + 1
             parts = setup(case, losses, fit, n_steps, estimator, base=base, chunk=chunk)
-            opt, step_fn = _iteration(parts.key, tuple(sorted(bnd.items())), optimizer)
+            opt, step_fn = _iteration(parts.key, tuple(sorted(bnd.items())), optimizer, estimator)
             continue
         status = int(np.bitwise_or.reduce(np.asarray(traces["status"])[:, -1]))
         val = float(val)

@@ -17,10 +17,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxmps.calibration.bounds import constrain, make_bounds
 from jaxmps.calibration.errors import RolloutFailed
 from jaxmps.calibration.estimators import Estimator, Exact
 from jaxmps.calibration.loss import as_losses, total
 from jaxmps.core.params import Params
+from jaxmps.core.validation import ConfigError
 from jaxmps.run.ensemble import grid
 
 AXIS = "realisations"
@@ -156,10 +158,12 @@ class Objective:
     the loss alone (forward only), ``obj.traces(values)`` the (R, T) traces."""
 
     def __init__(self, case, loss, fit: Sequence[str], n_steps: int, *,
-                 estimator: Estimator | None = None, base: Params | None = None, chunk: int = 16):
+                 estimator: Estimator | None = None, base: Params | None = None, chunk: int = 16,
+                 bounds: dict[str, tuple[float, float]] | None = None):
         self.fit = tuple(fit)
         self.estimator = estimator or Exact()
         self.base = case.params if base is None else base
+        self.bounds = make_bounds(self.fit, bounds)
         self._spec = (loss, n_steps, chunk)
         self._build(case)
 
@@ -170,7 +174,10 @@ class Objective:
                            chunk=chunk)
         #: the compiled ``f(values, *inputs)`` of :func:`compiled_loss`
         self.function = compiled_loss(self.parts.key)
-        self._vg = jax.jit(jax.value_and_grad(self.function, has_aux=True))
+        fit, bnd, f = self.fit, self.bounds, self.function
+        # the estimator acts on the unconstrained variables, as in a calibration
+        self._vg = jax.jit(self.estimator.value_and_grad(
+            lambda z, states, bases, data: f(constrain(z, fit, bnd, bases), states, bases, data)))
 
     def _run(self, run, values):
         """``run()`` -> (result, (R,) final status), again on grown capacities after an overflow
@@ -193,15 +200,24 @@ class Objective:
         return p.states, p.bases, p.data
 
     def __call__(self, values: dict) -> tuple[float, dict[str, float], np.ndarray]:
+        z = {k: jnp.asarray(self.bounds[k].inverse(values[k]), getattr(self.base, k).dtype)
+             for k in self.fit}
+
         def run():
-            (val, (vals, traces)), g = self._vg(self.coefficients(values), *self.inputs)
+            (val, (vals, traces)), g = self._vg(z, *self.inputs)
             return (val, vals, g), traces["status"][:, -1]
 
         val, vals, g = self._run(run, values)
-        return float(val), {k: float(v) for k, v in g.items()}, np.asarray(vals)
+        grad = {k: float(g[k] / self.bounds[k].derivative(z[k])) for k in self.fit}  # dL/dv
+        return float(val), grad, np.asarray(vals)
 
     def members(self, values: dict) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Each realisation's loss (R,) and estimated gradient (name -> (R,))."""
+        """Each realisation's loss (R,) and reverse-mode gradient (name -> (R,)) under the
+        estimator's window (a :class:`Differences` estimator differences the mean only)."""
+        if self.estimator.value_and_grad.__func__ is not Estimator.value_and_grad:
+            raise ConfigError(f"{type(self.estimator).__name__} has no per-realisation gradients: "
+                              f"evaluate one Objective per realisation set instead")
+
         def run():
             vals, status, g = compiled_members(self.parts.key)(self.coefficients(values), *self.inputs)
             return (vals, g), status

@@ -166,10 +166,13 @@ def test_calibrate_cli_rejects_bad_estimator_options(tank, tmp_path, capsys):
     common = ["calibrate", "hydrostatic", "--model", "ip1", "--dx", "0.04", "--fit", "a0",
               "--set", "tank_width=0.3", "--set", "depth=0.3", "--set", "tank_height=0.4",
               "--reference", str(csv), "--quiet", "--out", str(tmp_path / "never")]
-    for extra, match in [(["--window-steps", "0"], "window_steps=0"),
+    for extra, match in [(["--estimator", "windowed", "--window-steps", "0"], "window_steps=0"),
                          (["--realisations", "0"], "0 realisations"),
                          (["--perturb", "0.5"], "perturb 0.5"),
                          (["--estimator", "exact", "--window-steps", "10"], "--window-steps"),
+                         (["--step", "0"], "step=0"),
+                         (["--estimator", "windowed", "--step", "0.1"], "--step is an option"),
+                         (["--optimizer", "lbfgs"], "--optimizer lbfgs needs"),
                          (["--feature", "peak,peek"], "'peek' is not one of")]:
         assert cli.main(common + extra) == 2, extra
         assert match in capsys.readouterr().err
@@ -185,3 +188,28 @@ def test_objective_refuses_a_failed_rollout_instead_of_a_silent_zero_gradient(ta
         obj({"a0": 0.1, "a1": 0.9})
     with pytest.raises(cal.RolloutFailed, match="Poisson solve did not converge"):
         obj.value({"a0": 0.1, "a1": 0.9})
+
+
+def test_difference_estimator_is_the_central_difference_of_the_mean_loss(tank):
+    """Differences(h) on the logits: (L(z + h) - L(z - h)) / 2h of the ensemble-mean loss, each
+    realisation at every point (one batch), converted to dL/dv by the sigmoid's derivative."""
+    case, ref = tank
+    loss = cal.TraceLoss("bottom_pressure", ref)
+    reals = cal.Realisations(2)
+    est = cal.Differences(0.05, reals)
+    values = {"a0": 0.12, "a1": 0.8}
+    val, g, members = cal.Objective(case, loss, FIT, N, estimator=est)(values)
+    fwd = cal.Objective(case, loss, FIT, N, estimator=cal.Exact(reals))
+    assert val == pytest.approx(fwd.value(values), rel=1e-12)
+    b = cal.make_bounds(FIT)
+    for k in FIT:
+        z = b[k].inverse(values[k])
+        lp = fwd.value({**values, k: float(b[k].forward(z + 0.05))})
+        lm = fwd.value({**values, k: float(b[k].forward(z - 0.05))})
+        assert g[k] == pytest.approx((lp - lm) / 0.1 / float(b[k].derivative(z)), rel=1e-9), k
+    # on this smooth start-up the differences agree with the exact gradient to O(h^2)
+    _, g_exact, _ = fwd(values)
+    for k in FIT:
+        assert g[k] == pytest.approx(g_exact[k], rel=0.05), k
+    with pytest.raises(jaxmps.ConfigError, match="per-realisation"):
+        cal.Objective(case, loss, FIT, N, estimator=est).members(values)

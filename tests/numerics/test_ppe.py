@@ -68,6 +68,26 @@ def test_cg_solves_to_tolerance_and_reports(system):
     assert int(it2) <= 2
 
 
+def test_adjoint_solve_survives_cotangents_beyond_the_square_root_of_the_float_range(system):
+    """Through a chaotic rollout the cotangents reaching a PPE solve grow exponentially; CG's
+    inner products square them. The adjoint solve scales its right-hand side by a power of two:
+    a cotangent of 1e200 gives exactly 1e200 (to rounding) times the adjoint of a unit one,
+    where the unscaled CG overflowed to NaN (|b|^2 = 1e400)."""
+    sys_, _ = system
+    zero = jnp.zeros_like(sys_.rhs)
+    _, vjp = jax.vjp(lambda b: ppe.solve(dataclasses.replace(sys_, rhs=b), zero, 1e-10, 2000)[0],
+                     sys_.rhs)
+    ct = jnp.asarray(np.random.default_rng(2).standard_normal(sys_.rhs.shape))
+    (unit,) = vjp(ct)
+    (big,) = vjp(1e200 * ct)
+    assert np.all(np.isfinite(np.asarray(big)))
+    np.testing.assert_allclose(np.asarray(big) / 1e200, np.asarray(unit), rtol=1e-9,
+                               atol=1e-12 * float(np.abs(np.asarray(unit)).max()))
+    # and the adjoint is A^-1 ct (A symmetric)
+    exact = np.linalg.solve(ppe.dense_matrix(sys_), np.asarray(ct))
+    np.testing.assert_allclose(np.asarray(unit), exact, rtol=1e-6, atol=1e-8 * np.abs(exact).max())
+
+
 def test_cg_non_convergence_is_visible(system):
     sys_, _ = system
     _, iters, res = ppe.solve(sys_, jnp.zeros_like(sys_.rhs), 1e-12, 3)

@@ -87,8 +87,14 @@ def solve(system: PPESystem, x0: jax.Array, tol: float, maxiter: int, precond=No
         return x, (k, res)
 
     def _solve_adjoint(matvec, b):  # cold start: the adjoint rhs is unrelated to x0
-        x, k, res = pcg(matvec, b, jnp.zeros_like(b), precond, tol, maxiter)
-        return x, (k, res)
+        # The cotangents of a chaotic rollout grow exponentially backwards in time; CG's inner
+        # products square them and overflow at |b| ~ 1e154 (float64) long before the gradient
+        # itself would. Solve for b / s with s the power of two nearest max |b| (exact scaling,
+        # the same iterates) and scale back.
+        big = jnp.max(jnp.abs(b))
+        s = jnp.where(big > 0, jnp.exp2(jnp.round(jnp.log2(jnp.where(big > 0, big, 1.0)))), 1.0)
+        x, k, res = pcg(matvec, b / s, jnp.zeros_like(b), precond, tol, maxiter)
+        return x * s, (k, res)
 
     p, (k, res) = jax.lax.custom_linear_solve(
         system.matvec, system.rhs, _solve, _solve_adjoint, symmetric=True, has_aux=True)

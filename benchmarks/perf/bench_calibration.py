@@ -1,18 +1,17 @@
-"""Cost and memory of one calibration iteration: the dam break's wall pressure, IP1 (a0, a1), the
-default windowed estimator (windows of 50 steps, 4 realisations, Adam) against the exact gradient
-of one realisation, at several resolutions.
+"""Cost and memory of one calibration iteration: the dam break's wall pressure, IP1 (a0, a1), each
+estimator (the default central differences over 4 realisations, windowed sensitivities over 4,
+the exact gradient of one realisation), at several resolutions.
 
 Measures, for each dx in a fresh subprocess (so peak RSS is that run's own): the forward ensemble
 (the loss of every realisation, s), one optimiser iteration (value and estimated gradient and the
 update, s), their ratio, compile times (s), XLA's buffer estimate of the iteration (MiB) and peak
-RSS (MiB); with ``--exact`` the same for ``Exact()`` of one realisation. No external reference:
-the forward ensemble is the baseline.
+RSS (MiB). No external reference: the forward ensemble is the baseline.
 
     python benchmarks/perf/bench_calibration.py --dx 0.02 0.01 --steps 200
-    python benchmarks/perf/bench_calibration.py --dx 0.02 --steps 1000 --realisations 4 --exact
+    python benchmarks/perf/bench_calibration.py --dx 0.02 --steps 1000 --estimators differences exact
 
-Runtime on the 2-core CPU: about 4 min for ``--dx 0.02 0.01 --steps 200`` (the default), most of
-it dx 0.01; an iteration costs about R times a single gradient. Writes
+Runtime on the 2-core CPU: about 6 min for ``--dx 0.02 0.01 --steps 200`` (the default), most of
+it dx 0.01 and compilation. Writes
 ``benchmarks/results/calibration_cost.json`` (one row per dx and estimator).
 """
 from __future__ import annotations
@@ -33,16 +32,17 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np
 import jaxmps
 from jaxmps import calibration as cal
-dx, n, R, W, exact = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5] == "1"
+dx, n, R, W, kind = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
 case = jaxmps.make_case("dam_break", dx=dx, model="ip1")
 tr = jax.jit(lambda p: jaxmps.rollout(case, p, n))(case.params.replace(dt=case.dt * 1.005))
 ref = cal.Trace(np.asarray(tr["time"]), np.asarray(tr["wall_pressure"]))
 loss = cal.TraceLoss("wall_pressure", ref, window=0.02, scale=1000 * 9.81 * 0.8)
-est = cal.Exact() if exact else cal.Windowed(W, cal.Realisations(R))
+est = {"exact": lambda: cal.Exact(), "windowed": lambda: cal.Windowed(W, cal.Realisations(R)),
+       "differences": lambda: cal.Differences(0.1, cal.Realisations(R))}[kind]()
 obj = cal.Objective(case, loss, ("a0", "a1"), n, estimator=est)
 v = obj.coefficients({"a0": 0.11, "a1": 0.9})
 fwd = jax.jit(lambda v, *i: obj.function(v, *i)[0])
-grad = jax.jit(jax.value_and_grad(lambda v, *i: obj.function(v, *i)[0]))
+grad = jax.jit(est.value_and_grad(cal.objective.compiled_loss(obj.parts.key)))  # the estimator's
 out = {"dx": dx, "steps": n, "particles": case.n_particles, "estimator": est.describe(),
        "device": str(jax.devices()[0]), "jax": jax.__version__}
 for name, f in (("forward", fwd), ("iteration", grad)):
@@ -56,7 +56,7 @@ for name, f in (("forward", fwd), ("iteration", grad)):
     r = jax.block_until_ready(comp(v, *obj.inputs))
     out[name + "_s"] = time.perf_counter() - t
 out["ratio"] = out["iteration_s"] / out["forward_s"]
-out["finite"] = bool(all(np.isfinite(float(x)) for x in r[1].values()))
+out["finite"] = bool(all(np.isfinite(float(x)) for x in r[1].values()))  # r = ((loss, aux), grad)
 out["peak_rss_MiB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps(out))
 """
@@ -68,14 +68,15 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200, help="rollout length")
     ap.add_argument("--realisations", type=int, default=4)
     ap.add_argument("--window-steps", type=int, default=50)
-    ap.add_argument("--exact", action="store_true", help="also the exact gradient of one realisation")
+    ap.add_argument("--estimators", nargs="+", default=["differences", "windowed", "exact"],
+                    choices=("differences", "windowed", "exact"))
     ap.add_argument("--out", default=os.path.join(RESULTS, "calibration_cost.json"), help="JSON path")
     a = ap.parse_args(argv)
     rows = []
     for dx in a.dx:
-        for exact in ([False, True] if a.exact else [False]):
+        for kind in a.estimators:
             r = subprocess.run([sys.executable, "-c", CHILD, str(dx), str(a.steps), str(a.realisations),
-                                str(a.window_steps), "1" if exact else "0"], capture_output=True, text=True)
+                                str(a.window_steps), kind], capture_output=True, text=True)
             if r.returncode:
                 sys.stderr.write(r.stderr[-2000:])
                 return 1

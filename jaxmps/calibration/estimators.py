@@ -5,7 +5,7 @@ exact derivative of a loss through the whole horizon grows like exp(lambda t) (l
 finite-time Lyapunov exponent) and says nothing about how the coefficients move the *mean*
 response, which is what a fit to measurements needs (Lea, Allen & Haine 2000, Tellus 52A:523:
 the sensitivity of a long-time average of a chaotic system is not the derivative of any one
-finite trajectory). Two strategies, both combined with an ensemble of :class:`Realisations`:
+finite trajectory). Three strategies, each combined with an ensemble of :class:`Realisations`:
 
 - :class:`Exact`: the derivative of each realisation's loss through the whole rollout (right for
   flows that are not chaotic over the horizon, e.g. a hydrostatic start-up or a short window);
@@ -16,7 +16,9 @@ finite trajectory). Two strategies, both combined with an ensemble of :class:`Re
   estimator keeps the direct effect of the coefficients on the pressure (what a0/a1, gamma/c
   act on within a few steps) and drops the chaotic long-range part; its bias shrinks as the
   window grows and its variance grows with it, so the window is chosen near the flow's Lyapunov
-  time (``docs/results/calibration.md``).
+  time (``docs/results/calibration.md``);
+- :class:`Differences`: central differences of the ensemble-mean loss with a finite step, the
+  gradient of the loss smoothed over the step (forward runs only; the default).
 
 Averaging over realisations (the same run with its time step jittered by a few per cent, and/or
 the fluid lattice perturbed by a small fraction of dx) turns the estimate into one of the gradient
@@ -90,6 +92,10 @@ class Estimator(abc.ABC):
 
     realisations: Realisations
 
+    #: the name of a ``vmap`` axis the estimator puts around the ensemble (None: none), so that
+    #: the rollout's neighbour-rebuild decisions are shared over it too (``StaticConfig.batch_axis``)
+    outer_axis = None
+
     def value_and_grad(self, f: Callable) -> Callable:
         """``f(x, *inputs) -> (loss, aux)`` (x: name -> 0-d variable) to ``vg(x, *inputs) ->
         ((loss, aux), gradient)``; reverse mode through the (cut) rollout by default."""
@@ -156,6 +162,7 @@ class Differences(Estimator):
 
     step: float = 0.1
     realisations: Realisations = Realisations(n=4)
+    outer_axis = "points"
 
     def __post_init__(self):
         if not 0.0 < self.step <= 1.0:
@@ -174,7 +181,7 @@ class Differences(Estimator):
             p = len(names)
             offsets = np.concatenate([np.zeros((1, p)), h * np.eye(p), -h * np.eye(p)])
             xs = {k: x[k] + jnp.asarray(offsets[:, i], x[k].dtype) for i, k in enumerate(names)}
-            vals, aux = jax.vmap(lambda xx: f(xx, *inputs))(xs)
+            vals, aux = jax.vmap(lambda xx: f(xx, *inputs), axis_name=self.outer_axis)(xs)
             grad = {k: (vals[1 + i] - vals[1 + p + i]) / (2.0 * h) for i, k in enumerate(names)}
             members, traces = aux
             # a failure at any point spoils the differences: OR the status bits over the points
@@ -189,5 +196,8 @@ class Differences(Estimator):
 
 
 def default_estimator() -> Estimator:
-    """The estimator of :func:`~jaxmps.calibration.calibrate` when none is given."""
-    return Windowed()
+    """The estimator of :func:`~jaxmps.calibration.calibrate` when none is given: central
+    differences (step 0.1 in logits) of the mean loss over 4 realisations, the one whose
+    direction held through a dam-break impact for both IP1 and IP2
+    (``docs/results/calibration.md``)."""
+    return Differences()

@@ -18,7 +18,7 @@ from jaxmps.calibration.bounds import Bounds, constrain, make_bounds, unconstrai
 from jaxmps.calibration.errors import CalibrationError, GradientOverflow, RolloutFailed
 from jaxmps.calibration.estimators import Estimator, Exact, default_estimator
 from jaxmps.calibration.loss import as_losses
-from jaxmps.calibration.objective import MAX_GROWTH, compiled_loss, growable, grown_case, setup
+from jaxmps.calibration.objective import MAX_GROWTH, compiled_loss, compiled_value, growable, grown_case, setup
 from jaxmps.core.params import Params
 from jaxmps.core.validation import ConfigError, check_compiled
 
@@ -99,12 +99,15 @@ def _iteration(key, bounds, optimizer, estimator):
         return f(constrain(z, fit, bnd, bases), states, bases, data)
 
     fz_jit = jax.jit(fz)
+    f_alone = compiled_value(key)  # outside the estimator's own batch (line searches)
+    value_fn = jax.jit(lambda z, states, bases, data: f_alone(constrain(z, fit, bnd, bases),
+                                                               states, bases, data)[0])
 
     def step(z, opt_state, states, bases, data):
         (val, (vals, traces)), g = estimator.value_and_grad(fz_jit)(z, states, bases, data)
         updates, opt_state = opt.update(
             g, opt_state, z, value=val, grad=g,
-            value_fn=lambda zz: fz_jit(zz, states, bases, data)[0])
+            value_fn=lambda zz: value_fn(zz, states, bases, data))
         return optax.apply_updates(z, updates), opt_state, val, vals, g, traces
 
     return opt, jax.jit(step)
@@ -142,15 +145,17 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
       loss: a :class:`~jaxmps.calibration.loss.TraceLoss`, or a sequence of them (averaged).
       fit: coefficient names, e.g. ``("a0", "a1")``.
       n_steps: rollout length (static); covers the fit window.
-      estimator: the gradient estimator (default :func:`default_estimator`: windows of 50 steps
-        over 4 realisations, robust through impacts; ``Exact()`` for the exact gradient of one
-        realisation, right where the flow is not chaotic over the horizon).
+      estimator: the gradient estimator (default :func:`default_estimator`: central
+        differences of the mean loss over 4 realisations, robust through impacts; ``Exact()``
+        for the exact gradient of one realisation, right where the flow is not chaotic over the
+        horizon; ``Windowed(W)`` for windowed sensitivities).
       start: start values (default: the case's).
       bounds: name -> (lo, hi) search interval (default :data:`DEFAULT_BOUNDS`).
       optimizer: an optax transformation acting on the unconstrained variables (default:
         ``optax.lbfgs()`` for :class:`Exact`; ``optax.adam(0.05)`` for the others, whose
-        gradients are estimates that a line search's curvature test does not trust). Reuse
-        one object to reuse the compilation.
+        gradients are estimates that a line search's curvature test does not trust; L-BFGS's
+        zoom line search differentiates by reverse mode, so never pair it with
+        :class:`Differences`). Reuse one object to reuse the compilation.
       iterations: optimiser steps; tol: stop when the loss falls below it.
       chunk: steps per checkpointed chunk of the rollout (memory grows with n_steps/chunk).
 

@@ -33,7 +33,8 @@ class Setup:
     """The static key of :func:`compiled_loss` and its traced inputs.
 
     Attributes:
-      key: hashable (cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state).
+      key: hashable (cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state,
+        the estimator's outer vmap axis).
       states: (R, ...) stacked start states, or the single start state (``batched_state`` False).
       bases: ``Params`` with (R,) leaves: the realisations' coefficients (their own dt).
       data: per loss term, the (R, ...) stacked arrays of :meth:`TraceLoss.data`.
@@ -66,7 +67,7 @@ def setup(case, loss, fit: Sequence[str], n_steps: int, estimator: Estimator, *,
         for ls, st in zip(losses, statics))
     states = estimator.realisations.states(case.state, float(case.cfg.l0))
     key = (case.cfg, case.probes, tuple(ls.probe for ls in losses), statics, tuple(fit), n_steps,
-           chunk, estimator.window_for(n_steps), states is not None)
+           chunk, estimator.window_for(n_steps), states is not None, estimator.outer_axis)
     return Setup(key, case.state if states is None else states, bases, data, times, t0 + dt * k)
 
 
@@ -74,8 +75,9 @@ def _member(key: tuple):
     """``(one, in_axes)``: the loss of one realisation and the ``vmap`` axes of its inputs."""
     from jaxmps.run.driver import rollout_static
 
-    cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state = key
-    cfg_b = cfg.replace(batch_axis=AXIS)  # realisations rebuild neighbour lists together
+    cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state, outer = key
+    # realisations (and the estimator's outer batch, if any) rebuild neighbour lists together
+    cfg_b = cfg.replace(batch_axis=AXIS if outer is None else (outer, AXIS))
 
     def one(values, state, base, data):
         traces = rollout_static(cfg_b, probes, state, base.replace(**values), n_steps,
@@ -98,6 +100,22 @@ def compiled_loss(key: tuple):
         return jnp.mean(vals), (vals, traces)
 
     return jax.jit(f)
+
+
+@functools.lru_cache(maxsize=32)
+def compiled_value(key: tuple):
+    """:func:`compiled_loss` callable on its own: where the key names an estimator's outer
+    ``vmap`` axis, the call is wrapped in a batch of one along it."""
+    f, outer = compiled_loss(key), key[-1]
+    if outer is None:
+        return f
+
+    def g(values, *inputs):
+        one = jax.tree_util.tree_map(lambda a: a[None], values)
+        out = jax.vmap(lambda v: f(v, *inputs), axis_name=outer)(one)
+        return jax.tree_util.tree_map(lambda a: a[0], out)
+
+    return jax.jit(g)
 
 
 @functools.lru_cache(maxsize=32)
@@ -172,9 +190,9 @@ class Objective:
         self.case = case
         self.parts = setup(case, loss, self.fit, n_steps, self.estimator, base=self.base,
                            chunk=chunk)
-        #: the compiled ``f(values, *inputs)`` of :func:`compiled_loss`
-        self.function = compiled_loss(self.parts.key)
-        fit, bnd, f = self.fit, self.bounds, self.function
+        #: the compiled ``f(values, *inputs) -> (loss, (losses, traces))`` (:func:`compiled_value`)
+        self.function = compiled_value(self.parts.key)
+        fit, bnd, f = self.fit, self.bounds, compiled_loss(self.parts.key)
         # the estimator acts on the unconstrained variables, as in a calibration
         self._vg = jax.jit(self.estimator.value_and_grad(
             lambda z, states, bases, data: f(constrain(z, fit, bnd, bases), states, bases, data)))
@@ -239,4 +257,5 @@ class Objective:
 
 
 __all__ = ["AXIS", "MAX_GROWTH", "Objective", "Setup", "check_status", "compiled_loss", "compiled_members",
+           "compiled_value",
            "grown_case", "growable", "setup"]

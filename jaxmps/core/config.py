@@ -179,7 +179,7 @@ class StaticConfig:
     dim: int = 2
     motions: tuple = ()
     solid: Any = None
-    batch_axis: str | None = None
+    batch_axis: str | tuple[str, ...] | None = None
     table_rows: int | None = None
     lattice: Lattice = Lattice.SQUARE
 

@@ -136,9 +136,23 @@ def test_features_match_their_definitions_and_have_gradients():
     assert got[cal.Feature.ARRIVAL] == pytest.approx(crossing, abs=3 * dt)
 
 
-def test_default_estimator_fits_the_tank_and_reports_its_settings(tank, tmp_path):
-    """The default estimator (windowed, realisations) on a twin of the tank start-up: Adam
-    moves a0 from 50 % off toward the truth and the loss falls."""
+def test_default_estimator_recovers_a0_on_a_tank_twin(tank):
+    """The default estimator (central differences over 4 realisations, Adam) on a twin of the
+    tank start-up whose reference is none of the model's realisations: a0 from 50 % off to
+    within 10 % of the truth."""
+    case, _ = tank
+    tr = jax.jit(lambda p: jaxmps.rollout(case, p, N))(case.params.replace(dt=case.dt * 1.005))
+    ref = cal.Trace(np.asarray(tr["time"]), np.asarray(tr["bottom_pressure"]), "twin")
+    res = cal.calibrate(case, cal.TraceLoss("bottom_pressure", ref), ("a0",), N,
+                        start={"a0": 0.144}, iterations=25, progress=False)
+    assert res.settings["estimator"] == "differences" and res.settings["realisations"]["n"] == 4
+    assert res.best["a0"] == pytest.approx(0.096, rel=0.1)
+    assert res.loss_best < 0.1 * res.loss_initial
+
+
+def test_windowed_estimator_fits_the_tank_and_reports_its_settings(tank, tmp_path):
+    """The windowed estimator over 2 realisations on a twin of the tank start-up: Adam moves a0
+    from 50 % off toward the truth and the loss falls; the report holds every realisation."""
     case, _ = tank
     tr = jax.jit(lambda p: jaxmps.rollout(case, p, N))(case.params)
     ref = cal.Trace(np.asarray(tr["time"]), np.asarray(tr["bottom_pressure"]), "twin")

@@ -70,9 +70,9 @@ def reference(case, n, dt_factor=1.005):
     return cal.Trace(np.asarray(tr["time"]), np.asarray(tr["wall_pressure"]), "twin")
 
 
-def loss_of(case, ref):
+def loss_of(case, ref, smooth=SMOOTH):
     H = case.settings["column_height"]
-    return cal.TraceLoss("wall_pressure", ref, window=SMOOTH, t_max=float(ref.time[-1]),
+    return cal.TraceLoss("wall_pressure", ref, window=smooth, t_max=float(ref.time[-1]),
                          scale=1000.0 * G * H)
 
 
@@ -227,11 +227,13 @@ def part_twin(a, keys):
         reals = cal.Realisations(a.twin_realisations, spread=a.spread)
         est = (cal.Differences(a.diff_step, reals) if a.twin_estimator == "differences"
                else cal.Windowed(a.window, reals))
-        res = cal.calibrate(case, loss_of(case, ref), fit, n, estimator=est, start=start,
-                            iterations=a.iterations, progress=False)
+        import optax
+
+        res = cal.calibrate(case, loss_of(case, ref, a.smooth), fit, n, estimator=est, start=start,
+                            iterations=a.iterations, optimizer=optax.adam(a.lr), progress=False)
         err = {k: res.best[k] / TRUTH[k] - 1 if k != "c" else (res.best[k] - 1) / (TRUTH[k] - 1) - 1
                for k in fit}
-        row = {"model": model, "truth": {k: TRUTH[k] for k in fit}, "start": start,
+        row = {"model": model, "smooth_s": a.smooth, "lr": a.lr, "truth": {k: TRUTH[k] for k in fit}, "start": start,
                "best": res.best, "rel_error": err, "loss_initial": res.loss_initial,
                "loss_best": res.loss_best, "history": res.history, "wall_s": res.wall_s,
                "settings": res.settings}
@@ -257,6 +259,8 @@ def main(argv=None) -> int:
     ap.add_argument("--twin-models", nargs="+", default=["ip1", "ip2"])
     ap.add_argument("--twin-realisations", type=int, default=4)
     ap.add_argument("--iterations", type=int, default=15)
+    ap.add_argument("--smooth", type=float, default=SMOOTH, help="twin: the loss's moving average, s")
+    ap.add_argument("--lr", type=float, default=0.05, help="twin: Adam's learning rate (logits)")
     ap.add_argument("--twin-estimator", choices=("differences", "windowed"), default="differences")
     ap.add_argument("--diff-step", type=float, default=0.1, help="twin: the difference step (logits)")
     ap.add_argument("--diff-settings", nargs="+", default=["0.1:4", "0.2:4", "0.1:8"],

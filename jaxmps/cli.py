@@ -89,6 +89,8 @@ def _parser() -> argparse.ArgumentParser:
                         "--spread; default 4 differences and windowed, 1 exact)")
     k.add_argument("--spread", type=float, default=0.02,
                    help="the realisations' steps cover dt (1 +- spread/2) (default 0.02)")
+    k.add_argument("--combine", choices=("mean_loss", "loss_of_mean"), default="mean_loss",
+                   help="the realisations' mean loss (default) or the loss of their mean trace")
     k.add_argument("--perturb", type=float, default=0.0,
                    help="rms start displacement of the fluid particles, fraction of dx (default 0)")
     k.add_argument("--no-slices", action="store_true",
@@ -400,7 +402,8 @@ def _cmd_calibrate(args) -> int:
                               "search: use it with --estimator exact or windowed, or keep adam")
         reals = cal.Realisations(args.realisations if args.realisations is not None
                                  else 1 if args.estimator == "exact" else 4,
-                                 spread=args.spread, perturb=args.perturb)
+                                 spread=args.spread, perturb=args.perturb,
+                                 combine=cal.Combine(args.combine))
         estimator = {"windowed": lambda: cal.Windowed(50 if args.window_steps is None else args.window_steps, reals),
                      "differences": lambda: cal.Differences(0.1 if args.step is None else args.step, reals),
                      "exact": lambda: cal.Exact(reals)}[args.estimator]()

@@ -224,7 +224,7 @@ def part_twin(a, keys):
         fit = FIT[model]
         ref = reference(case, n)
         start = {k: off(k, 1.5) for k in fit}
-        reals = cal.Realisations(a.twin_realisations, spread=a.spread)
+        reals = cal.Realisations(a.twin_realisations, spread=a.spread, combine=a.combine)
         est = (cal.Differences(a.diff_step, reals) if a.twin_estimator == "differences"
                else cal.Windowed(a.window, reals))
         import optax
@@ -233,7 +233,7 @@ def part_twin(a, keys):
                             iterations=a.iterations, optimizer=optax.adam(a.lr), progress=False)
         err = {k: res.best[k] / TRUTH[k] - 1 if k != "c" else (res.best[k] - 1) / (TRUTH[k] - 1) - 1
                for k in fit}
-        row = {"model": model, "smooth_s": a.smooth, "lr": a.lr, "truth": {k: TRUTH[k] for k in fit}, "start": start,
+        row = {"model": model, "smooth_s": a.smooth, "lr": a.lr, "combine": a.combine, "truth": {k: TRUTH[k] for k in fit}, "start": start,
                "best": res.best, "rel_error": err, "loss_initial": res.loss_initial,
                "loss_best": res.loss_best, "history": res.history, "wall_s": res.wall_s,
                "settings": res.settings}
@@ -261,6 +261,8 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--smooth", type=float, default=SMOOTH, help="twin: the loss's moving average, s")
     ap.add_argument("--lr", type=float, default=0.05, help="twin: Adam's learning rate (logits)")
+    ap.add_argument("--combine", choices=[c.value for c in cal.Combine], default="mean_loss",
+                    help="twin: how the loss combines the realisations")
     ap.add_argument("--twin-estimator", choices=("differences", "windowed"), default="differences")
     ap.add_argument("--diff-step", type=float, default=0.1, help="twin: the difference step (logits)")
     ap.add_argument("--diff-settings", nargs="+", default=["0.1:4", "0.2:4", "0.1:8"],

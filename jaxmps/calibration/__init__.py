@@ -25,6 +25,7 @@ implicitly (adjoint solve with the same CG tolerance ``cg_tol``).
 from jaxmps.calibration.bounds import DEFAULT_BOUNDS, Bounds, constrain, make_bounds, unconstrain
 from jaxmps.calibration.errors import CalibrationError, GradientOverflow, RolloutFailed
 from jaxmps.calibration.estimators import (
+    Combine,
     Differences,
     Estimator,
     Exact,
@@ -39,7 +40,8 @@ from jaxmps.calibration.reference import Trace, load_reference, onset_time
 from jaxmps.calibration.report import report
 
 __all__ = [
-    "Bounds", "CalibrationError", "CalibrationResult", "DEFAULT_BOUNDS", "Differences", "Estimator", "Exact", "Feature",
+    "Bounds", "CalibrationError", "CalibrationResult", "Combine", "DEFAULT_BOUNDS", "Differences", "Estimator",
+    "Exact", "Feature",
     "GradientOverflow", "Objective", "Realisations", "RolloutFailed", "Trace", "TraceLoss", "Windowed",
     "calibrate", "constrain", "default_estimator", "feature_of", "load_reference", "loss_slices",
     "make_bounds", "misfit", "onset_time", "report", "unconstrain", "value",

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import enum
 import functools
 from collections.abc import Callable
 
@@ -38,6 +39,13 @@ import numpy as np
 from jaxmps.core.state import Kind, ParticleState
 from jaxmps.core.validation import ConfigError
 from jaxmps.run.ensemble import realisation_steps
+
+
+class Combine(enum.StrEnum):
+    """How a loss combines the realisations."""
+
+    MEAN_LOSS = "mean_loss"      #: the mean of each realisation's loss against the reference
+    LOSS_OF_MEAN = "loss_of_mean"  #: the loss of the realisations' mean trace (on the nominal grid)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,14 +59,20 @@ class Realisations:
       perturb: rms displacement of every fluid particle at the start, as a fraction of dx
         (0 = none; at most 0.05). Gives realisations of one time step their own noise.
       seed: of the perturbation.
+      combine: :class:`Combine`. The mean of the losses also rewards coefficients whose
+        realisations scatter less (E (m - ref)^2 = (E m - ref)^2 + Var m); the loss of the mean
+        trace keeps 1/R of that scatter term, at the price of a loss that is not a mean over
+        independent runs.
     """
 
     n: int = 1
     spread: float = 0.02
     perturb: float = 0.0
     seed: int = 0
+    combine: Combine = Combine.MEAN_LOSS
 
     def __post_init__(self):
+        object.__setattr__(self, "combine", Combine(self.combine))
         if int(self.n) != self.n or self.n < 1:
             raise ConfigError(f"{self.n} realisations: need a whole number >= 1")
         if not 0.0 <= self.perturb <= 0.05:
@@ -83,7 +97,7 @@ class Realisations:
         return stack.replace(position=pos)
 
     def describe(self) -> dict:
-        return dataclasses.asdict(self)
+        return {**dataclasses.asdict(self), "combine": str(self.combine)}
 
 
 class Estimator(abc.ABC):

@@ -19,7 +19,7 @@ import numpy as np
 
 from jaxmps.calibration.bounds import constrain, make_bounds
 from jaxmps.calibration.errors import RolloutFailed
-from jaxmps.calibration.estimators import Estimator, Exact
+from jaxmps.calibration.estimators import Combine, Estimator, Exact
 from jaxmps.calibration.loss import as_losses, total
 from jaxmps.core.params import Params
 from jaxmps.core.validation import ConfigError
@@ -37,7 +37,8 @@ class Setup:
         the estimator's outer vmap axis).
       states: (R, ...) stacked start states, or the single start state (``batched_state`` False).
       bases: ``Params`` with (R,) leaves: the realisations' coefficients (their own dt).
-      data: per loss term, the (R, ...) stacked arrays of :meth:`TraceLoss.data`.
+      data: ``members``: per loss term, the (R, ...) stacked arrays of :meth:`TraceLoss.data`;
+        ``nominal``: the same on the nominal grid; ``times`` (R, T) and ``nominal_times`` (T,).
       times: (R, T) s, each realisation's sample times; nominal: (T,) s at the base dt.
     """
 
@@ -61,21 +62,25 @@ def setup(case, loss, fit: Sequence[str], n_steps: int, estimator: Estimator, *,
     k = np.arange(1, n_steps + 1)
     times = t0 + steps[:, None] * k[None, :]
     statics = tuple(ls.static(dt) for ls in losses)
-    data = tuple(
+    nominal = t0 + dt * k
+    members = tuple(
         jax.tree_util.tree_map(lambda *a: jnp.stack(a),
                                *[ls.data(tr, st) for tr in times])
         for ls, st in zip(losses, statics))
+    data = {"members": members, "times": jnp.asarray(times), "nominal_times": jnp.asarray(nominal),
+            "nominal": tuple(ls.data(nominal, st) for ls, st in zip(losses, statics))}
     states = estimator.realisations.states(case.state, float(case.cfg.l0))
     key = (case.cfg, case.probes, tuple(ls.probe for ls in losses), statics, tuple(fit), n_steps,
-           chunk, estimator.window_for(n_steps), states is not None, estimator.outer_axis)
-    return Setup(key, case.state if states is None else states, bases, data, times, t0 + dt * k)
+           chunk, estimator.window_for(n_steps), states is not None, estimator.outer_axis,
+           estimator.realisations.combine)
+    return Setup(key, case.state if states is None else states, bases, data, times, nominal)
 
 
 def _member(key: tuple):
     """``(one, in_axes)``: the loss of one realisation and the ``vmap`` axes of its inputs."""
     from jaxmps.run.driver import rollout_static
 
-    cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state, outer = key
+    cfg, probes, targets, statics, fit, n_steps, chunk, window, batched_state, outer, _ = key
     # realisations (and the estimator's outer batch, if any) rebuild neighbour lists together
     cfg_b = cfg.replace(batch_axis=AXIS if outer is None else (outer, AXIS))
 
@@ -87,6 +92,13 @@ def _member(key: tuple):
     return one, (None, 0 if batched_state else None, 0, 0)
 
 
+def _mean_traces(traces: dict, targets, times, nominal) -> dict:
+    """The realisations' mean of each target probe (R, T) -> (T,), each interpolated onto the
+    nominal grid (their steps differ by a few per cent)."""
+    return {p: jnp.mean(jax.vmap(lambda t, v: jnp.interp(nominal, t, v))(times, traces[p]), axis=0)
+            for p in dict.fromkeys(targets)}
+
+
 @functools.lru_cache(maxsize=32)
 def compiled_loss(key: tuple):
     """``f(values, states, bases, data) -> (mean loss, (per-realisation losses, traces))``, jitted
@@ -94,9 +106,14 @@ def compiled_loss(key: tuple):
     realisation axis. The gradient of ``f`` is the estimator's (windows cut by
     :func:`~jaxmps.run.driver.rollout_static`)."""
     one, in_axes = _member(key)
+    targets, statics, combine = key[2], key[3], key[-1]
 
     def f(values, states, bases, data):
-        vals, traces = jax.vmap(one, in_axes=in_axes, axis_name=AXIS)(values, states, bases, data)
+        vals, traces = jax.vmap(one, in_axes=in_axes, axis_name=AXIS)(
+            values, states, bases, data["members"])
+        if combine == Combine.LOSS_OF_MEAN:
+            mean = _mean_traces(traces, targets, data["times"], data["nominal_times"])
+            return total(mean, targets, statics, data["nominal"]), (vals, traces)
         return jnp.mean(vals), (vals, traces)
 
     return jax.jit(f)
@@ -129,7 +146,8 @@ def compiled_members(key: tuple):
         (val, traces), g = jax.value_and_grad(one, has_aux=True)(v, s, b, d)
         return val, traces["status"][-1], g
 
-    return jax.jit(jax.vmap(vg, in_axes=in_axes, axis_name=AXIS))
+    members = jax.vmap(vg, in_axes=in_axes, axis_name=AXIS)
+    return jax.jit(lambda v, s, b, d: members(v, s, b, d["members"]))
 
 
 #: how many times an objective grows its neighbour capacities before giving up

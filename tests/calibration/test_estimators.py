@@ -227,3 +227,20 @@ def test_difference_estimator_is_the_central_difference_of_the_mean_loss(tank):
         assert g[k] == pytest.approx(g_exact[k], rel=0.05), k
     with pytest.raises(jaxmps.ConfigError, match="per-realisation"):
         cal.Objective(case, loss, FIT, N, estimator=est).members(values)
+
+
+def test_loss_of_the_mean_trace_is_the_loss_of_the_interpolated_mean(tank):
+    """Combine.LOSS_OF_MEAN: the realisations' traces, interpolated onto the nominal grid and
+    averaged, against the reference there; differentiable like the mean of the losses."""
+    case, ref = tank
+    loss = cal.TraceLoss("bottom_pressure", ref, window=0.004)
+    reals = cal.Realisations(2, spread=0.04, combine=cal.Combine.LOSS_OF_MEAN)
+    obj = cal.Objective(case, loss, FIT, N, estimator=cal.Exact(reals))
+    values = {"a0": 0.12, "a1": 0.8}
+    val, g, _ = obj(values)
+    tr = obj.traces(values)
+    times, nominal = obj.parts.times, obj.parts.nominal
+    mean = np.mean([np.interp(nominal, t, np.asarray(v)) for t, v in zip(times, tr["bottom_pressure"])], 0)
+    st, d = loss.arrays(nominal, case.dt)
+    assert val == pytest.approx(float(cal.value(jnp.asarray(mean), st, d)), rel=1e-12)
+    assert all(np.isfinite(v) for v in g.values())

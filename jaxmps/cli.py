@@ -72,7 +72,7 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--bounds", default="", help="search intervals, e.g. a0=0:0.5,a1=0.5:1.5")
     k.add_argument("--feature", default="trace",
                    help="what of each trace is compared, comma-separated for several terms: trace "
-                        "(point-wise), arrival, peak, impulse, plateau (default trace)")
+                        "(point-wise), arrival, peak, impulse, plateau, roughness (default trace)")
     k.add_argument("--estimator", choices=("differences", "windowed", "exact"), default="differences",
                    help="gradient estimator: central differences of the mean loss over "
                         "realisations (default; robust through impacts), windowed sensitivities "

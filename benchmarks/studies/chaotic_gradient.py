@@ -229,11 +229,15 @@ def part_twin(a, keys):
                else cal.Windowed(a.window, reals))
         import optax
 
-        res = cal.calibrate(case, loss_of(case, ref, a.smooth), fit, n, estimator=est, start=start,
+        H = case.settings["column_height"]
+        terms = [loss_of(case, ref, a.smooth) if f == "trace" else
+                 cal.TraceLoss("wall_pressure", ref, window=a.rough_window, t_max=float(ref.time[-1]),
+                               scale=1000.0 * G * H, feature=cal.Feature(f)) for f in a.features]
+        res = cal.calibrate(case, terms, fit, n, estimator=est, start=start,
                             iterations=a.iterations, optimizer=optax.adam(a.lr), progress=False)
         err = {k: res.best[k] / TRUTH[k] - 1 if k != "c" else (res.best[k] - 1) / (TRUTH[k] - 1) - 1
                for k in fit}
-        row = {"model": model, "smooth_s": a.smooth, "lr": a.lr, "combine": a.combine, "truth": {k: TRUTH[k] for k in fit}, "start": start,
+        row = {"model": model, "smooth_s": a.smooth, "lr": a.lr, "combine": a.combine, "features": a.features, "truth": {k: TRUTH[k] for k in fit}, "start": start,
                "best": res.best, "rel_error": err, "loss_initial": res.loss_initial,
                "loss_best": res.loss_best, "history": res.history, "wall_s": res.wall_s,
                "settings": res.settings}
@@ -261,6 +265,9 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--smooth", type=float, default=SMOOTH, help="twin: the loss's moving average, s")
     ap.add_argument("--lr", type=float, default=0.05, help="twin: Adam's learning rate (logits)")
+    ap.add_argument("--features", nargs="+", default=["trace"],
+                    help="twin: the loss terms (trace = the smoothed trace; a Feature name otherwise)")
+    ap.add_argument("--rough-window", type=float, default=0.05, help="twin: features' moving average, s")
     ap.add_argument("--combine", choices=[c.value for c in cal.Combine], default="mean_loss",
                     help="twin: how the loss combines the realisations")
     ap.add_argument("--twin-estimator", choices=("differences", "windowed"), default="differences")

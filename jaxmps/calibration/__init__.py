@@ -34,7 +34,7 @@ from jaxmps.calibration.estimators import (
     default_estimator,
 )
 from jaxmps.calibration.fit import CalibrationResult, calibrate, loss_slices
-from jaxmps.calibration.loss import Feature, TraceLoss, feature_of, misfit, value
+from jaxmps.calibration.loss import Feature, TraceLoss, feature_of, misfit, roughness_of, value
 from jaxmps.calibration.objective import Objective
 from jaxmps.calibration.reference import Trace, load_reference, onset_time
 from jaxmps.calibration.report import report
@@ -44,5 +44,5 @@ __all__ = [
     "Exact", "Feature",
     "GradientOverflow", "Objective", "Realisations", "RolloutFailed", "Trace", "TraceLoss", "Windowed",
     "calibrate", "constrain", "default_estimator", "feature_of", "load_reference", "loss_slices",
-    "make_bounds", "misfit", "onset_time", "report", "unconstrain", "value",
+    "make_bounds", "misfit", "onset_time", "report", "roughness_of", "unconstrain", "value",
 ]

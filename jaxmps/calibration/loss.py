@@ -13,7 +13,10 @@ Features are smooth functions of the trace, so their gradients exist:
 - ``ARRIVAL``: the first crossing of ``threshold``, ``t_min + dt sum_k prod_{j<=k}
   (1 - sigmoid((p_j - threshold) / delta))``, ``delta`` 5 % of the threshold (s);
 - ``IMPULSE``: ``sum_k p_k dt`` over the fit window (Pa s);
-- ``PLATEAU``: the mean over the fit window (Pa).
+- ``PLATEAU``: the mean over the fit window (Pa);
+- ``ROUGHNESS``: the rms of the *unsmoothed* trace about its ``window`` moving average over the fit
+  window (Pa): the pressure oscillation of the study, which the source coefficients act on and which
+  a smoothed trace averages away.
 """
 from __future__ import annotations
 
@@ -38,6 +41,7 @@ class Feature(enum.StrEnum):
     PEAK = "peak"            #: soft maximum over the fit window, Pa
     IMPULSE = "impulse"      #: time integral over the fit window, Pa s
     PLATEAU = "plateau"      #: mean over the fit window, Pa
+    ROUGHNESS = "roughness"  #: rms of the trace about its moving average over the fit window, Pa
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,7 +113,9 @@ class TraceLoss:
              "scale": jnp.asarray(scale), "dt": jnp.asarray(times[1] - times[0] if len(times) > 1 else 1.0),
              "t0": jnp.asarray(times[mask][0]), "span": jnp.asarray(max(span, 1e-12)),
              "threshold": jnp.asarray(threshold)}
-        if feature is not Feature.TRACE:
+        if feature is Feature.ROUGHNESS:
+            d["ref_feature"] = roughness_of(jnp.asarray(ref), width, d)
+        elif feature is not Feature.TRACE:
             d["ref_feature"] = feature_of(d["ref"], feature, d)
         return d
 
@@ -153,9 +159,18 @@ def feature_of(smooth: jax.Array, feature: Feature, d: dict) -> jax.Array:
     raise ValueError(f"no feature {feature!r}")
 
 
+def roughness_of(raw: jax.Array, width: int, d: dict) -> jax.Array:
+    """The rms (0-d) of the (T,) unsmoothed trace about its ``width``-sample moving average over
+    the fit window of ``d`` (a floor of 1e-12 of the scale keeps the square root differentiable)."""
+    dev2 = (raw - window_mean(raw, width)) ** 2
+    return jnp.sqrt(jnp.sum(d["mask"] * dev2) / jnp.sum(d["mask"]) + (1e-12 * d["scale"]) ** 2)
+
+
 def value(model: jax.Array, static: tuple, d: dict) -> jax.Array:
     """The loss (0-d) of the (T,) model trace for the parts of :meth:`TraceLoss.arrays`."""
     feature, width = static
+    if feature is Feature.ROUGHNESS:
+        return ((roughness_of(model, width, d) - d["ref_feature"]) / d["scale"]) ** 2
     m = window_mean(model, width)
     if feature is Feature.TRACE:
         w = d["mask"] / jnp.sum(d["mask"])

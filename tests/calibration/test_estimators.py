@@ -120,7 +120,8 @@ def test_features_match_their_definitions_and_have_gradients():
         ls = cal.TraceLoss("p", ref, feature=feat, scale=1000.0, t_min=0.1, t_max=0.55,
                            threshold=500.0)
         st, d = ls.arrays(t, dt)
-        got[feat] = float(cal.feature_of(jnp.asarray(p), feat, d)) if feat is not cal.Feature.TRACE else None
+        if feat not in (cal.Feature.TRACE, cal.Feature.ROUGHNESS):
+            got[feat] = float(cal.feature_of(jnp.asarray(p), feat, d))
         assert float(cal.value(jnp.asarray(p), st, d)) == pytest.approx(0.0, abs=1e-20)
         # gradient with respect to a uniform offset of the model trace against central differences
         f = lambda s: cal.value(jnp.asarray(p) + s, st, d)  # noqa: E731
@@ -134,6 +135,17 @@ def test_features_match_their_definitions_and_have_gradients():
     assert p.max() - 10.0 * np.log(sel.sum()) <= got[cal.Feature.PEAK] <= p.max()
     crossing = t[np.argmax(p >= 500.0)]
     assert got[cal.Feature.ARRIVAL] == pytest.approx(crossing, abs=3 * dt)
+    # roughness: a 50 Hz oscillation of amplitude A on a plateau, about a 0.02 s (one-period)
+    # moving average, has rms A / sqrt(2); its loss and gradient in the amplitude
+    osc = 300.0 + 40.0 * np.sin(2 * np.pi * 50.0 * t)
+    ls = cal.TraceLoss("p", cal.Trace(t, osc), feature=cal.Feature.ROUGHNESS, window=0.02,
+                       scale=1000.0, t_min=0.1, t_max=0.5)
+    st, d = ls.arrays(t, dt)
+    assert float(cal.roughness_of(jnp.asarray(osc), st[1], d)) == pytest.approx(40.0 / np.sqrt(2), rel=3e-3)
+    f = lambda a: cal.value(300.0 + a * jnp.sin(2 * jnp.pi * 50.0 * jnp.asarray(t)), st, d)  # noqa: E731
+    assert float(f(40.0)) == pytest.approx(0.0, abs=1e-12) and float(f(60.0)) > 1e-5
+    fd = (float(f(50.0 + 0.01)) - float(f(50.0 - 0.01))) / 0.02
+    assert float(jax.grad(f)(50.0)) == pytest.approx(fd, rel=1e-5)
 
 
 def test_default_estimator_recovers_a0_on_a_tank_twin(tank):

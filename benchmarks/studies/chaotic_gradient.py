@@ -224,6 +224,7 @@ def part_twin(a, keys):
         fit = FIT[model]
         ref = reference(case, n)
         start = {k: off(k, 1.5) for k in fit}
+        start.update({k: float(v) for k, v in (x.split("=") for x in a.start)})  # a continuation
         reals = cal.Realisations(a.twin_realisations, spread=a.spread, combine=a.combine)
         est = (cal.Differences(a.diff_step, reals) if a.twin_estimator == "differences"
                else cal.Windowed(a.window, reals))
@@ -265,6 +266,8 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--smooth", type=float, default=SMOOTH, help="twin: the loss's moving average, s")
     ap.add_argument("--lr", type=float, default=0.05, help="twin: Adam's learning rate (logits)")
+    ap.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="twin: start values instead of 50 %% off (to continue a fit)")
     ap.add_argument("--features", nargs="+", default=["trace"],
                     help="twin: the loss terms (trace = the smoothed trace; a Feature name otherwise)")
     ap.add_argument("--rough-window", type=float, default=0.05, help="twin: features' moving average, s")

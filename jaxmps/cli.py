@@ -385,10 +385,10 @@ def _cmd_calibrate(args) -> int:
             bnd[k].inverse(start.get(k, float(getattr(case.params, k))))
         scale = rho * g * H if (args.nondim and H) else None
         features = [f.strip() for f in args.feature.split(",") if f.strip()]
-        bad = [f for f in features if f not in {x.value for x in cal.Feature}] or (not features and [""])
-        if bad:
-            raise ConfigError(f"--feature {args.feature!r}: {bad[0]!r} is not one of "
-                              f"{', '.join(x.value for x in cal.Feature)}")
+        known = [x.value for x in cal.Feature]
+        bad = next((f for f in features if f not in known), None if features else "")
+        if bad is not None:
+            raise ConfigError(f"--feature {args.feature!r}: {bad!r} is not one of {', '.join(known)}")
         losses = [cal.TraceLoss(pr, ref, shift=args.shift, window=args.window, t_min=args.t_min,
                                 t_max=args.t_max, scale=scale, feature=cal.Feature(f))
                   for pr, ref in zip(chosen, refs) for f in features]

@@ -18,7 +18,15 @@ from jaxmps.calibration.bounds import Bounds, constrain, make_bounds, unconstrai
 from jaxmps.calibration.errors import CalibrationError, GradientOverflow, RolloutFailed
 from jaxmps.calibration.estimators import Estimator, Exact, default_estimator
 from jaxmps.calibration.loss import as_losses
-from jaxmps.calibration.objective import MAX_GROWTH, compiled_loss, compiled_value, growable, grown_case, setup
+from jaxmps.calibration.objective import (
+    MAX_GROWTH,
+    compiled_loss,
+    compiled_value,
+    growable,
+    grown_case,
+    mean_traces,
+    setup,
+)
 from jaxmps.core.params import Params
 from jaxmps.core.validation import ConfigError, check_compiled
 
@@ -118,16 +126,11 @@ def _overflow_message(estimator: Estimator, n_steps: int, dt: float, fit) -> str
     if estimator.window_for(n_steps) is None:
         return (f"the exact gradient of the loss over {horizon} is not finite: the rollout's "
                 f"sensitivity to {', '.join(fit)} grows exponentially through the chaotic part of "
-                f"the flow and overflowed. Use the windowed estimator (estimator=Windowed(window_steps=50); "
-                f"jaxmps calibrate --estimator windowed --window-steps 50)")
+                f"the flow and overflowed. Use the difference estimator (estimator=Differences(); "
+                f"jaxmps calibrate --estimator differences), which needs no reverse pass")
     return (f"the windowed gradient (windows of {estimator.window} steps) over {horizon} is not "
-            f"finite: shorten the windows (--window-steps {max(1, estimator.window // 4)}) or "
-            f"check the rollout for NaN")
-
-
-def _mean_on(times: np.ndarray, member_times: np.ndarray, traces: np.ndarray) -> np.ndarray:
-    """(T,) mean over realisations of (R, T) ``traces`` sampled at (R, T) ``member_times``."""
-    return np.mean([np.interp(times, t, v) for t, v in zip(member_times, traces)], axis=0)
+            f"finite: shorten the windows (--window-steps {max(1, estimator.window // 4)}), use "
+            f"--estimator differences, or check the rollout for NaN")
 
 
 def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
@@ -178,7 +181,8 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         raise ConfigError(f"iterations={iterations}: need at least 1")
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, Estimator):
-        raise ConfigError(f"estimator={estimator!r}: give an Exact() or Windowed(...) object")
+        raise ConfigError(f"estimator={estimator!r}: give a Differences(), Windowed(...) or Exact() "
+                          f"object")
     if optimizer is None and not isinstance(estimator, Exact):
         optimizer = DEFAULT_ADAM
     bnd = make_bounds(fit, bounds)
@@ -190,9 +194,13 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
                                    f"{', '.join(names)}")
     targets = tuple(ls.probe for ls in losses)
     base = case.params.replace(**(start or {}))
-    parts = setup(case, losses, fit, n_steps, estimator, base=base, chunk=chunk)
+
+    def build(case):  # the host parts and the compiled iteration of ``case``'s structure
+        parts = setup(case, losses, fit, n_steps, estimator, base=base, chunk=chunk)
+        return (parts, *_iteration(parts.key, tuple(sorted(bnd.items())), optimizer, estimator))
+
+    parts, opt, step_fn = build(case)
     z = unconstrain(fit, bnd, base)
-    opt, step_fn = _iteration(parts.key, tuple(sorted(bnd.items())), optimizer, estimator)
     step = lambda z, o: step_fn(z, o, parts.states, parts.bases, parts.data)  # noqa: E731
     # strip weak types from the initial optimiser state (optax's line-search info starts
     # weakly typed), else the second iteration would compile the step a second time
@@ -212,13 +220,13 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         z_next, opt_state_next, val, vals, g, traces = step(z, opt_state)
         if it == 0:
             compile_s = _time.perf_counter() - t0
-        if growable(np.asarray(traces["status"])[:, -1]) and growth < MAX_GROWTH:
+        final = np.asarray(traces["status"])[:, -1]  # each realisation's status bits
+        if growable(final) and growth < MAX_GROWTH:
             # capacities are static inside the compiled rollout: grow them, compile, redo
-            case, growth = grown_case(case, np.asarray(traces["status"])[:, -1]), growth + 1
-            parts = setup(case, losses, fit, n_steps, estimator, base=base, chunk=chunk)
-            opt, step_fn = _iteration(parts.key, tuple(sorted(bnd.items())), optimizer, estimator)
+            case, growth = grown_case(case, final), growth + 1
+            parts, opt, step_fn = build(case)
             continue
-        status = int(np.bitwise_or.reduce(np.asarray(traces["status"])[:, -1]))
+        status = int(np.bitwise_or.reduce(final))
         val = float(val)
         gnorm = float(np.sqrt(sum(float(jnp.sum(v**2)) for v in g.values())))
         failure = (status_message(status) or "NaN loss") if status or not np.isfinite(val) else None
@@ -235,7 +243,7 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
             stream.write(f"\ncalibrate: the exact gradient over {n_steps} steps is {gnorm:.3g}, "
                          f"{gnorm / max(val, 1e-300):.2g} x the loss: the sensitivity has exploded "
                          f"(a chaotic flow); its direction says little about the mean response. "
-                         f"Use estimator=Windowed() (--estimator windowed)\n")
+                         f"Use estimator=Differences() (--estimator differences)\n")
         history.append({"loss": val, "losses": [float(v) for v in np.asarray(vals)],
                         "grad_norm": gnorm, **values(z)})
         if trace0 is None:
@@ -257,7 +265,8 @@ def calibrate(case, loss, fit: Sequence[str], n_steps: int, *,
         ref, mask = ls.grid(parts.nominal)
         refs[ls.probe] = np.where(mask, ref, np.nan)
     best_values = values(best[1])
-    mean = lambda tr: {p: _mean_on(parts.nominal, parts.times, v) for p, v in tr.items()}  # noqa: E731
+    mean = lambda tr: {p: np.asarray(v) for p, v in  # noqa: E731
+                       mean_traces(tr, tuple(tr), parts.times, parts.nominal).items()}
     return CalibrationResult(
         fit=fit, initial={k: history[0][k] for k in fit}, fitted=values(last),
         best=best_values, loss_initial=history[0]["loss"], loss_best=best[0], history=history,
@@ -287,9 +296,10 @@ def loss_slices(case, loss, result: CalibrationResult, n_steps: int, *,
     est = estimator or default_estimator()
     obj = Objective(case, loss, result.fit, n_steps, estimator=est, base=result.params,
                     chunk=chunk)
+    bounds = bounds or make_bounds(result.fit)
     out = {}
     for k in result.fit:
-        b = (bounds or make_bounds(result.fit))[k]
+        b = bounds[k]
         pts = sorted({result.best[k]} | {result.best[k] * (1 + r) for r in rel
                                           if b.lo < result.best[k] * (1 + r) < b.hi})
         losses = []

@@ -19,7 +19,7 @@ import numpy as np
 
 from jaxmps.calibration.bounds import constrain, make_bounds
 from jaxmps.calibration.errors import RolloutFailed
-from jaxmps.calibration.estimators import Combine, Estimator, Exact
+from jaxmps.calibration.estimators import Combine, Differences, Estimator, Exact
 from jaxmps.calibration.loss import as_losses, total
 from jaxmps.core.params import Params
 from jaxmps.core.validation import ConfigError
@@ -92,9 +92,10 @@ def _member(key: tuple):
     return one, (None, 0 if batched_state else None, 0, 0)
 
 
-def _mean_traces(traces: dict, targets, times, nominal) -> dict:
+def mean_traces(traces: dict, targets, times, nominal) -> dict:
     """The realisations' mean of each target probe (R, T) -> (T,), each interpolated onto the
-    nominal grid (their steps differ by a few per cent)."""
+    (T,) ``nominal`` grid from its own row of the (R, T) ``times`` (their steps differ by a few
+    per cent); traced or on the host."""
     return {p: jnp.mean(jax.vmap(lambda t, v: jnp.interp(nominal, t, v))(times, traces[p]), axis=0)
             for p in dict.fromkeys(targets)}
 
@@ -112,7 +113,7 @@ def compiled_loss(key: tuple):
         vals, traces = jax.vmap(one, in_axes=in_axes, axis_name=AXIS)(
             values, states, bases, data["members"])
         if combine == Combine.LOSS_OF_MEAN:
-            mean = _mean_traces(traces, targets, data["times"], data["nominal_times"])
+            mean = mean_traces(traces, targets, data["times"], data["nominal_times"])
             return total(mean, targets, statics, data["nominal"]), (vals, traces)
         return jnp.mean(vals), (vals, traces)
 
@@ -250,7 +251,7 @@ class Objective:
     def members(self, values: dict) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Each realisation's loss (R,) and reverse-mode gradient (name -> (R,)) under the
         estimator's window (a :class:`Differences` estimator differences the mean only)."""
-        if self.estimator.value_and_grad.__func__ is not Estimator.value_and_grad:
+        if isinstance(self.estimator, Differences):
             raise ConfigError(f"{type(self.estimator).__name__} has no per-realisation gradients: "
                               f"evaluate one Objective per realisation set instead")
 
@@ -275,5 +276,5 @@ class Objective:
 
 
 __all__ = ["AXIS", "MAX_GROWTH", "Objective", "Setup", "check_status", "compiled_loss", "compiled_members",
-           "compiled_value",
+           "compiled_value", "mean_traces",
            "grown_case", "growable", "setup"]

@@ -1,4 +1,4 @@
-"""Command line: ``jaxmps cases | run | plot | calibrate`` (see README.md).
+"""Command line: ``jaxmps cases | run | plot | calibrate | validate`` (see README.md).
 
 Exit codes: 0 success; 2 invalid input (one message on stderr, no traceback, no file written);
 1 a run that failed numerically (message with step and cause; output up to the last good frame).
@@ -101,6 +101,18 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--iterations", type=int, default=20)
     k.add_argument("--chunk", type=int, default=16, help="steps per checkpointed chunk")
     k.add_argument("--out", default="calibration", help="report folder (JSON + figures)")
+
+    v = sub.add_parser("validate", help="run the validations against published data and write a "
+                                        "report (report.md, results.json, figures)")
+    v.add_argument("--tier", choices=("ci", "full"), default="ci",
+                   help="ci: small and fast, the regression check (default); full: the documented "
+                        "resolutions (hours on a CPU)")
+    v.add_argument("--only", help="comma-separated validation names (default: all of the tier)")
+    v.add_argument("--out", default="validation", help="report folder (default validation)")
+    v.add_argument("--baseline", metavar="FILE.json",
+                   help="recorded values: exit 1 when a quantity moved beyond its tolerance")
+    v.add_argument("--write-baseline", metavar="FILE.json", help="record this run's values")
+    v.add_argument("--list", action="store_true", help="list the validations and their tiers")
 
     pl = sub.add_parser("plot", help="figures of a run file")
     pl.add_argument("file")
@@ -467,10 +479,63 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _cmd_validate(args) -> int:
+    import json
+
+    from jaxmps import validation
+    from jaxmps.core.validation import ConfigError
+    from jaxmps.validation import report
+
+    if args.list:
+        for v in validation.VALIDATIONS.values():
+            print(f"{v.name:18s} {','.join(map(str, v.tiers)):8s} {v.description}")
+        return 0
+    baseline = None
+    try:
+        if args.baseline:
+            try:
+                with open(args.baseline) as f:
+                    baseline = json.load(f)
+            except (OSError, ValueError) as e:
+                raise ConfigError(f"--baseline {args.baseline}: cannot be read as JSON ({e})") from None
+        tier = validation.Tier(args.tier)
+        validation.selected(tier, args.only)  # names checked before anything runs
+    except ConfigError as e:
+        sys.stderr.write(f"jaxmps: {e}\n")
+        return USAGE_EXIT
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # every validation runs in float64, as jaxmps run does
+    results = validation.run_validations(tier, args.only, args.out,
+                                         log=lambda m: sys.stderr.write(m + "\n"),
+                                         done=lambda rs: validation.write(rs, args.out))
+    md, js = validation.write(results, args.out)
+    print(f"report {md}, values {js}")
+    if args.write_baseline:
+        with open(args.write_baseline, "w") as f:
+            json.dump(report.baseline_of(results), f, indent=1, sort_keys=True)
+        print(f"baseline {args.write_baseline}")
+    missed = [f"{r.name}/{q.name}" for r in results for q in r.quantities if q.verdict == "missed"]
+    print(f"{sum(len(r.quantities) for r in results)} quantities, {len(missed)} targets missed"
+          + (f": {', '.join(missed)}" if missed else ""))
+    failed = [r.name for r in results if r.failed]
+    for r in results:
+        if r.failed:
+            print(f"FAILED {r.name}: {r.notes}")
+    if baseline is not None:
+        bad = validation.regressions(results, baseline)
+        for line in bad:
+            print(f"REGRESSION {line}")
+        if bad:
+            return FAIL_EXIT
+        print("no regression beyond the stated tolerances")
+    return FAIL_EXIT if failed else 0
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     return {"cases": _cmd_cases, "run": _cmd_run, "plot": _cmd_plot,
-            "calibrate": _cmd_calibrate}[args.command](args)
+            "calibrate": _cmd_calibrate, "validate": _cmd_validate}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ ROOT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
 
 #: subpackages from the bottom up: a module may import from its own layer and those below it
 LAYERS = ("data", "core", "numerics", "models", "solid", "motion", "solver", "analysis", "cases",
-          "run", "calibration", "")  # "": the top-level modules (the API, cli, plots)
+          "run", "calibration", "validation", "")  # "": the top-level modules (the API, cli, plots)
 
 
 def _modules() -> dict[str, str]:

@@ -149,6 +149,67 @@ def reef_bed(toe: float, slope: float, rise: float, end: float | None = None):
     return z_b
 
 
+def bed_layers(bed_x, bed_z, x_range: tuple[float, float], l0: float, n_wall: int,
+               n_dummy: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall + dummy particles under a piecewise-linear bed, laid along the bed instead of on the
+    lattice: a smooth slope, where :func:`solid_region` would build a staircase.
+
+    Why: on a gentle slope a staircase of the square lattice has a riser one spacing high every
+    cot(beta) spacings, and a swash tongue thinner than a spacing cannot climb it (on the
+    1:19.85 beach at dx = 0.02 m the runup stopped at the first dry riser, a quarter of the
+    measured one). Here layer k (0 = the bed line, WALL for k < n_wall, then DUMMY) lies k l0
+    below the bed, normal to each segment, with particles l0 apart along it: on each straight
+    segment the layers are the square lattice rotated to the slope, so the number density of a
+    particle near the bed is the flat floor's. Where two segments meet, the layers' ends overlap
+    or leave a wedge of at most k l0 |delta beta| (0.3 l0 for the 1:13 to 1:150 break at k = 4);
+    particles closer than l0/2 to one already placed are dropped.
+
+    Args:
+      bed_x, bed_z: the bed's breakpoints (m), x increasing; the bed is clipped to ``x_range``.
+      x_range: (lo, hi) m, the extent of the layers.
+
+    Returns:
+      (positions (n, 2) m, kinds (n,) int8), the walls first (:func:`walls_first`).
+    """
+    bx, bz = np.asarray(bed_x, float), np.asarray(bed_z, float)
+    xs = np.concatenate([[x_range[0]], bx[(bx > x_range[0]) & (bx < x_range[1])], [x_range[1]]])
+    zs = np.interp(xs, bx, bz)
+    pts, kinds = [], []
+    for k in range(n_wall + n_dummy):
+        for i in range(len(xs) - 1):
+            p0, p1 = np.array([xs[i], zs[i]]), np.array([xs[i + 1], zs[i + 1]])
+            length = float(np.hypot(*(p1 - p0)))
+            t = (p1 - p0) / length
+            n = np.array([-t[1], t[0]])  # upward normal (x increases along the bed)
+            s = np.arange(0, int(math.floor(length / l0 + 1e-9)) + 1) * l0
+            if i < len(xs) - 2:
+                s = s[s < length - 0.5 * l0]  # the next segment starts there
+            pts.append(p0 + s[:, None] * t - k * l0 * n)
+            kinds.append(np.full(len(s), Kind.WALL if k < n_wall else Kind.DUMMY, np.int8))
+    p, kd = np.concatenate(pts), np.concatenate(kinds)
+    keep = np.ones(len(p), bool)
+    order = np.lexsort((p[:, 0], kd))  # walls before dummies, left to right
+    grid: dict[tuple[int, int], list[int]] = {}
+    for j in order:  # drop near-duplicates at the segment joins (a few per join)
+        c = (int(math.floor(p[j, 0] / l0)), int(math.floor(p[j, 1] / l0)))
+        near = [m for di in (-1, 0, 1) for dj in (-1, 0, 1) for m in grid.get((c[0] + di, c[1] + dj), ())]
+        if any(np.hypot(*(p[m] - p[j])) < 0.5 * l0 for m in near):
+            keep[j] = False
+            continue
+        grid.setdefault(c, []).append(j)
+    return walls_first(p[keep], kd[keep])
+
+
+def end_wall(x_wall: float, z_lo: float, z_hi: float, l0: float, n_wall: int,
+             n_dummy: int) -> tuple[np.ndarray, np.ndarray]:
+    """A vertical wall whose first layer stands on x = ``x_wall`` (layers behind it at + k l0),
+    nodes l0 apart from ``z_lo`` to ``z_hi`` (m). Returns (positions, kinds), walls first."""
+    zs = z_lo + np.arange(0, int(math.floor((z_hi - z_lo) / l0 + 1e-9)) + 1) * l0
+    pos = [np.stack([np.full_like(zs, x_wall + k * l0), zs], 1) for k in range(n_wall + n_dummy)]
+    kinds = [np.full(len(zs), Kind.WALL if k < n_wall else Kind.DUMMY, np.int8) for k in range(n_wall + n_dummy)]
+    return walls_first(np.concatenate(pos), np.concatenate(kinds))
+
+
 def piston(height: float, l0: float, n_wall: int, n_dummy: int,
            z_lo: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A vertical piston plate with its wetted face on x = 0: wall layers at x = 0, -l0, ...,

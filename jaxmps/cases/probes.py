@@ -154,6 +154,64 @@ class ColumnHeight:
                                          z - self.z_floor, self.min_neighbors)
 
 
+def bed_level(x, bed_x: tuple[float, ...], bed_z: tuple[float, ...]):
+    """Bed line z_b(x) of a piecewise-linear bed through the breakpoints (``bed_x``, ``bed_z``),
+    m, constant beyond its ends (jnp.interp). Works on NumPy and JAX arrays."""
+    xp = jnp if isinstance(x, jax.Array) else np
+    return xp.interp(x, xp.asarray(bed_x), xp.asarray(bed_z))
+
+
+@dataclasses.dataclass(frozen=True)
+class Shoreline:
+    """Shoreline position on a beach rising in +x: the largest x of a **wet bed particle**, m.
+
+    A fluid particle is wet bed if it lies within ``band`` (m) above the bed line z_b(x)
+    (:func:`bed_level`; the first wall layer, so a particle resting on the bed is about one
+    spacing above it) and has at least ``min_neighbors`` fluid neighbours within the PND radius:
+    the neighbour rule keeps the connected swash tongue (a tongue one particle thick has 2-4 such
+    neighbours along itself) and drops isolated splash and droplets of one or two particles.
+    ``reach`` (m) adds the half spacing a particle's volume extends beyond its centre.
+    """
+
+    name: str
+    bed_x: tuple[float, ...]
+    bed_z: tuple[float, ...]
+    band: float
+    reach: float = 0.0
+    min_neighbors: int = 3
+    description: str = ""
+    units: str = "m"
+
+    def wet(self, state: ParticleState) -> jax.Array:
+        x, z = state.position[:, 0], state.position[:, 1]
+        return z < bed_level(x, self.bed_x, self.bed_z) + self.band
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        return _max_over_connected_fluid(state, cfg, self.wet(state),
+                                         state.position[:, 0] + self.reach, self.min_neighbors)
+
+
+@dataclasses.dataclass(frozen=True)
+class Runup:
+    """Runup: the bed elevation at the :class:`Shoreline` above the still-water shoreline's,
+    z_b(x_s) - z_b(x_s at rest), m; 0 while the shoreline is below its rest position (the
+    rundown is in the ``shoreline`` probe). Its largest value over a run is the maximum runup R
+    of the tsunami benchmarks (Synolakis 1987)."""
+
+    name: str
+    shoreline: Shoreline
+    still_bed: float  # m, bed line's z at the shoreline at rest
+    description: str = ""
+    units: str = "m"
+
+    def __call__(self, state: ParticleState, cfg: StaticConfig) -> jax.Array:
+        sh = self.shoreline
+        x = state.position[:, 0] + sh.reach
+        return _max_over_connected_fluid(state, cfg, sh.wet(state),
+                                         bed_level(x, sh.bed_x, sh.bed_z) - self.still_bed,
+                                         sh.min_neighbors)
+
+
 @dataclasses.dataclass(frozen=True)
 class PaddleDisplacement:
     """x displacement of one particle of a moving body from its rest x, m (``paddle_x``)."""

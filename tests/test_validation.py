@@ -20,7 +20,7 @@ def _result(value):
         Quantity("info", 3.0, None)])
 
 
-def test_quantities_report_their_error_and_verdict_and_regressions_are_caught():
+def test_quantities_report_their_error_and_verdict_and_regressions_are_caught(tmp_path):
     r = _result(2.1)
     rel, ab, info = r.quantities
     assert rel.error == pytest.approx(0.05) and rel.verdict == Verdict.MET
@@ -32,6 +32,10 @@ def test_quantities_report_their_error_and_verdict_and_regressions_are_caught():
     assert len(regressions([_result(2.2)], base)) == 1
     assert len(regressions([_result(math.nan)], base)) == 1
     md = markdown([r])
+    from jaxmps.validation import report
+    path = report.write([r], str(tmp_path))[1]
+    back = report.read(path)
+    assert back[0].quantities == r.quantities and markdown(back) == md
     assert "| v | rel | 2.1 | 2 | +5.0 % | ±10 % | met |" in md
     assert "| v | abs | 0.1 m | 0 m | 0.1 m | ±0.05 m | missed |" in md
 

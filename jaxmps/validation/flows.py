@@ -14,15 +14,7 @@ from jaxmps.cases import make_case
 from jaxmps.core.constants import G
 from jaxmps.run.driver import simulate
 from jaxmps.validation.registry import Validation, register
-from jaxmps.validation.report import Quantity, Result, Tier, new_figure, save_figure
-
-
-def settings_of(case, keys=("model", "dx", "grad_correction", "p_art", "re_grad")) -> dict:
-    """The model and resolution of a case, for the report."""
-    out = {k: case.settings[k] for k in keys if k in case.settings}
-    out["dt"] = float(f"{float(case.params.dt):.6g}")
-    return out
-
+from jaxmps.validation.report import Quantity, Result, Tier, case_settings, new_figure, save_figure
 
 # ------------------------------------------------------------------------------------------------
 # dam-break surge front
@@ -54,7 +46,7 @@ def measure_front(tier: Tier, out: str) -> Result:
     ax[0, 0].set(xlabel="T = t sqrt(2g/L)", ylabel="Z = z/L")
     ax[0, 0].legend(fontsize=8)
     return Result("dam_break_front", "Dam-break surge front of the study's column (L = 0.4 m) against "
-                  "Koshizuka & Oka (1996)", tier, settings_of(case), q, save_figure(fig, out, "dam_break_front"))
+                  "Koshizuka & Oka (1996)", tier, case_settings(case), q, save_figure(fig, out, "dam_break_front"))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -109,7 +101,7 @@ def measure_pressure(preset: str):
             a.set(xlim=(1.5, t_star_end), ylim=(-0.5, 3.0), ylabel=f"p* ({tag})")
         ax[0, 0].legend(fontsize=7)
         ax[-1, 0].set_xlabel("t* = t sqrt(g/H)")
-        return Result(preset, f"Dam-break wall pressure, {source}", tier, settings_of(case), q,
+        return Result(preset, f"Dam-break wall pressure, {source}", tier, case_settings(case), q,
                       save_figure(fig, out, preset))
     return measure
 
@@ -127,8 +119,9 @@ SOLITARY = {
 
 
 def measure_solitary(tier: Tier, out: str) -> Result:
-    """Volume-gauge crest at x_b and celerity x_a -> x_b against the paddle law's first-order
-    solitary wave (crest H, celerity sqrt(g (h + H)))."""
+    """Volume-gauge crest at x_a (the target; the study's gauge is at 2 m) and x_b (reported: the
+    wave loses height as it travels), and the celerity x_a -> x_b, against the paddle law's
+    first-order solitary wave (crest H, celerity sqrt(g (h + H)))."""
     keys, t_end, (xa, xb) = SOLITARY[tier]
     case = make_case("solitary_wave", **keys)
     run = simulate(case, t_end=t_end, every=10**6, keep_frames=False)
@@ -140,7 +133,8 @@ def measure_solitary(tier: Tier, out: str) -> Result:
     m = waves.wave_metrics(t, ea, eb, xa, xb, H, h, theory=th)
     mb = waves.profile_metrics(t, eb, H, h, theory=th)
     src = "first-order solitary wave of the paddle law (Rayleigh 1876 / Boussinesq 1871)"
-    q = [Quantity(f"crest_at_{xb:g}m", mb["crest"], H, units="m", target=0.05, tolerance=0.05 * H, source=src),
+    q = [Quantity(f"crest_at_{xa:g}m", m["crest"], H, units="m", target=0.05, tolerance=0.05 * H, source=src),
+         Quantity(f"crest_at_{xb:g}m", mb["crest"], H, units="m", tolerance=0.05 * H, source=src),
          Quantity("celerity", m["celerity"], m["celerity_theory"], units="m/s", target=0.03,
                   tolerance=0.03 * m["celerity_theory"], source=src)]
     fig, ax = new_figure(1, 1, (6.5, 3.5))
@@ -150,7 +144,7 @@ def measure_solitary(tier: Tier, out: str) -> Result:
     ax[0, 0].set(xlabel="t (s)", ylabel="eta (m), volume gauges")
     ax[0, 0].legend(fontsize=8)
     return Result("solitary_wave", f"Solitary wave H = {H:g} m on h = {h:g} m from the {s['paddle_law']} paddle",
-                  tier, settings_of(case), q, save_figure(fig, out, "solitary_wave"))
+                  tier, case_settings(case), q, save_figure(fig, out, "solitary_wave"))
 
 
 STANDING_DX = {Tier.CI: 0.02, Tier.FULL: 0.01}
@@ -179,7 +173,7 @@ def measure_standing(tier: Tier, out: str) -> Result:
     ax[0, 0].set(xlabel="t / T", ylabel="mode amplitude / a0")
     ax[0, 0].legend(fontsize=8)
     return Result("standing_wave", "Mode-1 standing wave in a 0.4 m tank, h = 0.2 m", tier,
-                  settings_of(case), q, save_figure(fig, out, "standing_wave"))
+                  case_settings(case), q, save_figure(fig, out, "standing_wave"))
 
 
 register(

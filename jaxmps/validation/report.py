@@ -186,6 +186,13 @@ def regressions(results: list[Result], baseline: dict[str, dict[str, float]]) ->
     return out
 
 
+def case_settings(case, keys=("model", "dx", "grad_correction", "p_art", "re_grad")) -> dict[str, Any]:
+    """The model, resolution and time step of a case, for the report."""
+    out = {k: case.settings[k] for k in keys if k in case.settings}
+    out["dt"] = float(f"{float(case.params.dt):.6g}")
+    return out
+
+
 def save_figure(fig, out: str, name: str, dpi: int = 80) -> str:
     """Save a matplotlib figure as ``out/name.png`` (small: the full tier's are committed),
     close it, and return the file name relative to ``out``."""
@@ -206,3 +213,14 @@ def new_figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 4
     import matplotlib.pyplot as plt
 
     return plt.subplots(rows, cols, figsize=size, squeeze=False)
+
+
+def read(path: str) -> list[Result]:
+    """The results of a ``results.json`` written by :func:`write` (to merge reports of separate
+    runs: ``write(read(a) + read(b), out)``)."""
+    with open(path) as f:
+        rows = json.load(f)
+    fields = {f.name for f in dataclasses.fields(Quantity)}
+    return [Result(r["name"], r["description"], Tier(r["tier"]), r["settings"],
+                   [Quantity(**{k: v for k, v in q.items() if k in fields}) for q in r["quantities"]],
+                   r["figure"], r["wall_s"], r["notes"], r.get("failed", False)) for r in rows]

@@ -15,7 +15,7 @@ from jaxmps.core.constants import G
 from jaxmps.motion.paddles import solitary_constants
 from jaxmps.run.driver import simulate
 from jaxmps.validation.registry import Validation, register
-from jaxmps.validation.report import Quantity, Result, Tier, new_figure, save_figure
+from jaxmps.validation.report import Quantity, Result, Tier, case_settings, new_figure, save_figure
 
 SYNOLAKIS = "Synolakis (1987), NTHMP BP4 laboratory data"
 BRIGGS = "Briggs et al. (1995), NTHMP BP5 laboratory data"
@@ -23,12 +23,6 @@ BRIGGS = "Briggs et al. (1995), NTHMP BP5 laboratory data"
 BP4_DX = {Tier.CI: 0.04, Tier.FULL: 0.01}
 #: frame interval of the profile comparison, s
 FRAME_DT = 0.02
-
-
-def _settings(case) -> dict:
-    s = case.settings
-    keys = ("model", "dx", "dt", "grad_correction", "p_art", "re_grad")
-    return {k: (float(f"{float(case.params.dt):.6g}") if k == "dt" else s[k]) for k in keys}
 
 
 def plane_t_end(H: float, h: float, toe: float, cot: float) -> float:
@@ -132,7 +126,7 @@ def bp4(tier: Tier, out: str, hd: float, dx: float, name: str) -> Result:
     kind = "breaking" if hd > runup.BREAKING_ONSET else "non-breaking"
     return Result(name, f"NTHMP BP4: solitary wave H/d = {hd:g} ({kind}) on the 1:19.85 plane beach; "
                   f"profiles after matching the crest of the first profile, and the maximum runup",
-                  tier, _settings(case), q, save_figure(fig, out, name))
+                  tier, case_settings(case), q, save_figure(fig, out, name))
 
 
 #: the runup curve's heights (H/d), from the non-breaking to the strongly breaking
@@ -162,7 +156,7 @@ def measure_curve(tier: Tier, out: str) -> Result:
     a.set(xlabel="H/d", ylabel="R/d")
     a.legend(fontsize=8)
     return Result("bp4_runup_curve", "Maximum runup against the incident height on the 1:19.85 beach, "
-                  "over Synolakis's 77 laboratory points", tier, _settings(case), q,
+                  "over Synolakis's 77 laboratory points", tier, case_settings(case), q,
                   save_figure(fig, out, "bp4_runup_curve"))
 
 
@@ -207,7 +201,7 @@ def measure_bp5(case_name: str):
         ax[0, 0].legend(fontsize=7, loc="upper left")
         name = f"bp5_case{case_name}"
         return Result(name, f"NTHMP BP5 case {case_name}: the composite beach driven by its measured paddle; "
-                      "gauges 4-10 (volume gauges) and the wall runup", tier, _settings(case), q,
+                      "gauges 4-10 (volume gauges) and the wall runup", tier, case_settings(case), q,
                       save_figure(fig, out, name))
     return measure
 

@@ -10,9 +10,8 @@ from jaxmps.analysis import signals
 from jaxmps.cases import make_case
 from jaxmps.run.driver import simulate
 from jaxmps.solid.beam import cantilever_theory
-from jaxmps.validation.flows import settings_of
 from jaxmps.validation.registry import Validation, register
-from jaxmps.validation.report import Quantity, Result, Tier, new_figure, save_figure
+from jaxmps.validation.report import Quantity, Result, Tier, case_settings, new_figure, save_figure
 
 #: particles across the beam of each tier (L/T = 6, T = 0.05 m)
 CANTILEVER_ACROSS = {Tier.CI: 10, Tier.FULL: 20}
@@ -112,7 +111,7 @@ def measure_reef(tier: Tier, out: str) -> Result:
     ax[0, 0].set(xlabel="t (s)", ylabel="horizontal force (N/m)")
     ax[0, 0].legend(fontsize=8)
     return Result("reef_fsi", "The study's elastic structure on the reef: Fw = Fs and the wave load", tier,
-                  settings_of(case), q, save_figure(fig, out, "reef_fsi"))
+                  case_settings(case), q, save_figure(fig, out, "reef_fsi"))
 
 
 register(

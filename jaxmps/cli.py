@@ -512,8 +512,14 @@ def _cmd_validate(args) -> int:
     md, js = validation.write(results, args.out)
     print(f"report {md}, values {js}")
     if args.write_baseline:
+        new = report.baseline_of(results)
+        if args.only and os.path.isfile(args.write_baseline):  # a subset: merged into the file
+            with open(args.write_baseline) as f:
+                old = json.load(f)
+            done = {r.name for r in results}
+            new = {**{k: v for k, v in old.items() if k.split("/", 1)[0] not in done}, **new}
         with open(args.write_baseline, "w") as f:
-            json.dump(report.baseline_of(results), f, indent=1, sort_keys=True)
+            json.dump(new, f, indent=1, sort_keys=True)
         print(f"baseline {args.write_baseline}")
     missed = [f"{r.name}/{q.name}" for r in results for q in r.quantities if q.verdict == "missed"]
     print(f"{sum(len(r.quantities) for r in results)} quantities, {len(missed)} targets missed"

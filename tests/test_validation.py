@@ -31,6 +31,9 @@ def test_quantities_report_their_error_and_verdict_and_regressions_are_caught(tm
     assert regressions([_result(2.14)], base) == []
     assert len(regressions([_result(2.2)], base)) == 1
     assert len(regressions([_result(math.nan)], base)) == 1
+    gone = _result(2.1)
+    gone.quantities = gone.quantities[1:]
+    assert regressions([gone], base) == ["v/rel: in the baseline but not measured"]
     md = markdown([r])
     from jaxmps.validation import report
     path = report.write([r], str(tmp_path))[1]

@@ -20,8 +20,11 @@ from scipy.spatial import cKDTree
 
 from jaxmps import data
 from jaxmps.core.constants import G
+from jaxmps.core.state import Kind
 
 LAB_RUNUP = "runup/synolakis1987_lab_runup_plane_beach_1to19.85"
+#: the beach slope (cot beta) of the laboratory data
+LAB_SLOPE = 19.85
 BP4_PROFILES = {0.30: "runup/synolakis1987_bp4_profiles_Hd0.30", 0.0185: "runup/synolakis1987_bp4_profiles_Hd0.0185"}
 #: H/d above which a solitary wave breaks on the 1:19.85 beach (the lab file's header; Synolakis
 #: 1987): the runup law is for the waves below it
@@ -84,10 +87,11 @@ def bp4_profiles(H_over_d: float) -> dict[float, np.ndarray]:
 
 
 def surface(position: np.ndarray, fluid: np.ndarray, l0: float, x_bins: np.ndarray,
-            radius: float = 2.1) -> np.ndarray:
+            radius: float) -> np.ndarray:
     """Free-surface height z (m) over bins of x (edges ``x_bins``, m): the highest fluid particle
-    of each bin with at least :data:`MIN_NEIGHBORS` fluid neighbours within ``radius`` l0
-    (connected water, not splash); NaN for a bin with none (dry).
+    of each bin with at least :data:`MIN_NEIGHBORS` fluid neighbours within ``radius`` l0 (the
+    PND radius ``re_pnd``, as the probes count them: connected water, not splash); NaN for a bin
+    with none (dry).
 
     Args:
       position: (N, 2) particle positions of one frame, m; fluid: (N,) bool.
@@ -108,11 +112,12 @@ def crest_x(x: np.ndarray, eta: np.ndarray) -> float:
     ok = np.isfinite(eta)
     x, eta = x[ok], eta[ok]
     i = int(np.argmax(eta))
-    if 0 < i < len(x) - 1:
-        y0, y1, y2 = eta[i - 1:i + 2]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            return float(x[i] + 0.5 * (y0 - y2) / den * 0.5 * (x[i + 1] - x[i - 1]))
+    if 0 < i < len(x) - 1:  # vertex of the parabola through three (unevenly spaced) samples
+        (x0, x1, x2), (y0, y1, y2) = x[i - 1:i + 2], eta[i - 1:i + 2]
+        a = ((y2 - y1) / (x2 - x1) - (y1 - y0) / (x1 - x0)) / (x2 - x0)
+        if a < 0:
+            b = (y1 - y0) / (x1 - x0) - a * (x0 + x1)
+            return float(np.clip(-b / (2 * a), min(x0, x2), max(x0, x2)))
     return float(x[i])
 
 
@@ -134,14 +139,19 @@ def profile_readings(run, H_over_d: float | None = None) -> dict:
     s, fr = run.settings, run.frames
     d, l0, x_shore = float(s["depth_built"]), float(s["dx"]), float(s["shore_x"])
     hd = H_over_d if H_over_d is not None else min(BP4_PROFILES, key=lambda k: abs(k - s["H_over_d"]))
+    if abs(s["H_over_d"] / hd - 1.0) > 0.1 or abs(float(s["slope"]) - LAB_SLOPE) > 1e-6:
+        return {"H_over_d": hd, "t_match": None, "profiles": {}, "complete": False,
+                "note": f"no BP4 profiles for H/d = {s['H_over_d']:.3g} on 1:{s['slope']:g}"}
     meas = bp4_profiles(hd)
-    fluid = run.kind == 0
+    fluid = run.kind == Kind.FLUID
     x_far = x_shore - (bp4_origin(hd, float(s["slope"])) + 3.0) * d  # 3 d offshore of X1
     edges = np.arange(max(x_far, 2.0 * l0), x_shore + 0.5 * d * float(s["slope"]), 2.0 * l0)
     xc = 0.5 * (edges[1:] + edges[:-1])
     xd = (x_shore - xc) / d  # offshore distance, in d
     times = np.asarray(fr["time"])
-    prof = [(surface(fr["position"][k], fluid & fr["active"][k], l0, edges) - d) / d for k in range(len(times))]
+    radius = float(s["re_pnd"])
+    prof = [(surface(fr["position"][k], fluid & fr["active"][k], l0, edges, radius) - d) / d
+            for k in range(len(times))]
     # x/d of the crest in each frame where a wave stands out (above half its height)
     crests = np.array([crest_x(xd, e) if np.nanmax(e) > 0.5 * hd else np.nan for e in prof])
     t_first = min(meas)
@@ -173,8 +183,10 @@ def profile_readings(run, H_over_d: float | None = None) -> dict:
         e = prof[k]
         ok = np.isfinite(e)
         model = np.stack([xd[ok], e[ok]], 1)[::-1]
-        em = np.interp(m[:, 0], model[:, 0], model[:, 1], left=np.nan, right=np.nan)
+        em = np.interp(m[:, 0], model[:, 0], model[:, 1], left=np.nan, right=np.nan) if len(model) else m[:, 0] * np.nan
         use = np.isfinite(em)
+        if not use.any():
+            continue
         err = em[use] - m[use, 1]
         out["profiles"][ts] = {"rmse": float(np.sqrt(np.mean(err**2))), "max": float(np.max(np.abs(err))),
                                "rmse_H": float(np.sqrt(np.mean(err**2)) / hd), "n": int(use.sum()),
@@ -182,24 +194,49 @@ def profile_readings(run, H_over_d: float | None = None) -> dict:
     return out
 
 
-def incident_height(run, gauge: str = "volume_H") -> float:
-    """The incident wave height at the flat-bed gauge, m: the record's first maximum before the
-    shoreline's runup (the gauge later sees the reflected wave)."""
+def incident_height(run, t_before: float, gauge: str = "volume_H") -> float:
+    """The incident wave height at the flat-bed gauge, m: the record's maximum before
+    ``t_before`` (s; the gauge later sees the wave reflected from the beach)."""
     t, v = (np.asarray(a, float) for a in run.probes[gauge])
-    return float(np.max(v[: max(int(np.argmax(run.probes["runup"][1])), 1)]))
+    before = t <= t_before
+    return float(np.max(v[before])) if before.any() else float("nan")
 
 
 def runup_readings(run) -> dict:
     """Maximum runup of a ``plane_beach`` run: R (m), R/d, the actual incident H/d (flat-bed
-    volume gauge), the lab trend at that H/d and the non-breaking law, with their errors."""
+    volume gauge, before the maximum runup), the lab trend at that H/d (on the lab's 1:19.85
+    beach only; NaN on another) and the non-breaking law, with their errors. ``complete`` is
+    False when the runup never rose or was still rising in the run's last 2 % (too short a run):
+    then R is a lower bound.
+
+    R is the highest bed elevation the ``shoreline`` reached above the shoreline the still water
+    settled to before the wave arrived; ``R_probe`` is the ``runup`` probe's maximum (from the
+    reading at t = 0) and ``settling`` (in d) how far the shoreline's bed level moved in between.
+    """
     s = run.settings
     d = float(s["depth_built"])
     t, r = (np.asarray(a, float) for a in run.probes["runup"])
-    R = float(np.max(r))
-    H = incident_height(run)
-    trend, scatter = lab_trend(H / d)
-    law = float(runup_law(H / d, float(s["slope"])))
-    return {"R": R, "R_over_d": R / d, "t_max": float(t[int(np.argmax(r))]), "H": H, "H_over_d": H / d,
+    k = int(np.argmax(r))
+    R_probe = float(r[k])
+    complete = R_probe > 0 and k < int(0.98 * (len(r) - 1))
+    H = incident_height(run, float(t[k]) if R_probe > 0 else float(t[-1]))
+    hd = H / d if H > 0 else float("nan")
+    # the still water settles in the first second (the near-bed particles start 0.75-1.75 dx off
+    # the sloping wall layers): the runup is measured from the shoreline it settled to, the
+    # median over 0.5 s up to the incident wave's arrival at the flat-bed gauge
+    ts, xs = (np.asarray(a, float) for a in run.probes["shoreline"])
+    tv, v = (np.asarray(a, float) for a in run.probes["volume_H"])
+    arrive = tv[np.argmax(v >= 0.2 * H)] if H > 0 and np.any(v >= 0.2 * H) else tv[-1]
+    calm = (ts >= min(0.5, 0.5 * arrive)) & (ts <= arrive)
+    x_settled = float(np.median(xs[calm])) if calm.any() else float(xs[0])
+    bed_x, bed_z = np.asarray(s["bed_x"], float), np.asarray(s["bed_z"], float)
+    z_settled = float(np.interp(x_settled, bed_x, bed_z))
+    R = float(np.max(np.interp(xs, bed_x, bed_z))) - z_settled
+    trend, scatter = (lab_trend(hd) if abs(float(s["slope"]) - LAB_SLOPE) < 1e-6 and np.isfinite(hd)
+                      else (np.nan, np.nan))
+    law = float(runup_law(hd, float(s["slope"]))) if np.isfinite(hd) else float("nan")
+    return {"R": R, "R_over_d": R / d, "R_probe": R_probe, "settling": (z_settled - float(s["still_bed"])) / d,
+            "t_max": float(t[k]), "H": H, "H_over_d": hd, "complete": complete,
             "trend": float(trend), "trend_scatter": float(scatter), "error_trend": R / d / float(trend) - 1.0,
             "law": law, "error_law": R / d / law - 1.0,
             "beach_top_reached": R >= float(s["beach_top"]) - 2.0 * float(s["dx"])}
@@ -214,8 +251,11 @@ def summary_line(run) -> str | None:
         return "plane beach: the run ended before the wave reached the beach: no runup reading"
     r = runup_readings(run)
     line = (f"plane beach: incident H/d = {r['H_over_d']:.3f} (volume_H), maximum runup R/d = "
-            f"{r['R_over_d']:.3f} at t = {r['t_max']:.2f} s; Synolakis's lab trend {r['trend']:.3f} "
-            f"({100 * r['error_trend']:+.1f} %)")
+            f"{r['R_over_d']:.3f} at t = {r['t_max']:.2f} s")
+    if np.isfinite(r["trend"]):
+        line += f"; Synolakis's lab trend {r['trend']:.3f} ({100 * r['error_trend']:+.1f} %)"
+    if not r["complete"]:
+        line += "; the runup was still rising at the end: run longer (--t-end)"
     if r["H_over_d"] <= BREAKING_ONSET:
         line += f", non-breaking law {r['law']:.3f} ({100 * r['error_law']:+.1f} %)"
     if r["beach_top_reached"]:
@@ -226,31 +266,33 @@ def summary_line(run) -> str | None:
 def gauge_readings(t_model, eta_model, t_lab, eta_lab, window: float = 2.0) -> dict:
     """A model gauge record against a measured one on the same clock (s), elevations in m.
 
-    First wave: from the measured arrival - ``window`` (s) to the measured peak + ``window`` (later
-    peaks are reflections). Arrival: the first time in it that eta exceeds 20 % of the record's
-    peak in it (the model's searched in the same window, so a drift of the still level before
-    the wave does not read as an arrival). Peak: the largest eta in it. RMSE over it.
+    Arrival: the first time the measured record exceeds 20 % of its maximum. First wave: the
+    measured record from its arrival to ``window`` (s) after it (a reflection from the beach or
+    the wall comes later, and may be higher). The model's arrival is its first crossing of 20 % of
+    its own first-wave peak, both searched from the measured arrival - ``window`` to the measured
+    arrival + 2 ``window`` (so neither a drift of the still level long before the wave nor a later
+    reflection reads as the wave). RMSE: from the measured arrival - ``window`` to its first-wave
+    peak + ``window``.
     """
     t_model, eta_model, t_lab, eta_lab = (np.asarray(a, float) for a in (t_model, eta_model, t_lab, eta_lab))
-    k = int(np.argmax(eta_lab))
-    t_peak = t_lab[k]
-    lab_peak = float(eta_lab[k])
-
-    def arrival(t, e, peak):
-        i = np.nonzero(e >= 0.2 * peak)[0]
-        return float(t[i[0]]) if len(i) else None
-
-    a_lab = arrival(t_lab, eta_lab, lab_peak)
-    t0 = (a_lab if a_lab is not None else t_peak) - window
-    first = (t_model >= t0) & (t_model <= t_peak + window)
-    model_peak = float(np.max(eta_model[first])) if first.any() else float("nan")
-    a_model = arrival(t_model[first], eta_model[first], model_peak) if first.any() else None
-    w = (t_lab >= t0) & (t_lab <= t_peak + window) & (t_lab <= t_model[-1])
+    over = np.nonzero(eta_lab >= 0.2 * np.max(eta_lab))[0]
+    a_lab = float(t_lab[over[0]])
+    first = (t_lab >= a_lab) & (t_lab <= a_lab + window)
+    k = int(np.argmax(np.where(first, eta_lab, -np.inf)))
+    t_peak, lab_peak = float(t_lab[k]), float(eta_lab[k])
+    search = (t_model >= a_lab - window) & (t_model <= a_lab + 2 * window)
+    if search.any():
+        model_peak = float(np.max(eta_model[search]))
+        i = np.nonzero(search & (eta_model >= 0.2 * model_peak))[0]
+        a_model = float(t_model[i[0]]) if len(i) else None
+    else:
+        model_peak, a_model = float("nan"), None
+    w = (t_lab >= a_lab - window) & (t_lab <= t_peak + window) & (t_lab <= t_model[-1])
     em = np.interp(t_lab[w], t_model, eta_model)
     rmse = float(np.sqrt(np.mean((em - eta_lab[w]) ** 2))) if w.any() else float("nan")
-    return {"lab_peak": lab_peak, "model_peak": model_peak, "peak_error": model_peak / lab_peak - 1.0,
-            "lab_arrival": a_lab, "model_arrival": a_model,
-            "arrival_error": None if a_lab is None or a_model is None else a_model - a_lab,
+    return {"lab_peak": lab_peak, "lab_peak_time": t_peak, "model_peak": model_peak,
+            "peak_error": model_peak / lab_peak - 1.0, "lab_arrival": a_lab, "model_arrival": a_model,
+            "arrival_error": None if a_model is None else a_model - a_lab,
             "rmse": rmse, "rmse_peak": rmse / lab_peak}
 
 
@@ -260,12 +302,10 @@ COMPOSITE_WALL = "runup/briggs1995_composite_beach_wall_runup"
 
 def wall_runup_lab(case: str) -> float:
     """The measured maximum runup on the composite beach's wall for case A, B or C, m."""
-    rows = [line.strip().split(",") for line in open(data.path(COMPOSITE_WALL))
-            if line.strip() and not line.startswith("#")]
-    head = rows[0]
-    for r in rows[1:]:
-        if r[head.index("case")] == case:
-            return float(r[head.index("R_cm")]) / 100.0
+    _, rows = data.rows(COMPOSITE_WALL)
+    for r in rows:
+        if r["case"] == case:
+            return float(r["R_cm"]) / 100.0
     raise KeyError(f"no case {case!r} in {COMPOSITE_WALL}")
 
 
@@ -286,13 +326,17 @@ def composite_readings(run, probe: str = "volume") -> dict | None:
             continue
         t, v = (np.asarray(a, float) for a in run.probes[name])
         col = header.index(f"G{n}_m")
-        if t[-1] + offset < lab[int(np.argmax(lab[:, col])), 0]:
-            continue  # the run ended before the measured peak
-        out["gauges"][n] = gauge_readings(t + offset, v, lab[:, 0], lab[:, col])
+        g = gauge_readings(t + offset, v, lab[:, 0], lab[:, col])
+        if t[-1] + offset < g["lab_peak_time"] + 1.0:
+            continue  # the run ended before the measured first wave had passed
+        out["gauges"][n] = g
     R_lab = wall_runup_lab(case)
     t, r = (np.asarray(a, float) for a in run.probes["wall_runup"])
     R = float(np.max(r))
-    out.update(wall_runup=R, wall_runup_lab=R_lab, wall_runup_error=R / R_lab - 1.0,
+    # the wall's runup follows the first wave at the last gauge, 0.43 m before the wall
+    reached = 10 in out["gauges"]
+    out.update(wall_runup=R if reached else float("nan"), wall_runup_lab=R_lab,
+               wall_runup_error=R / R_lab - 1.0 if reached else float("nan"),
                wall_runup_time=float(t[int(np.argmax(r))]) + offset)
     return out
 
@@ -303,6 +347,8 @@ def composite_line(run) -> str | None:
     if r is None:
         return None
     peaks = " ".join(f"G{n} {100 * g['peak_error']:+.0f}%" for n, g in r["gauges"].items())
-    return (f"composite beach case {r['case']}: wall runup {100 * r['wall_runup']:.1f} cm against the "
-            f"measured {100 * r['wall_runup_lab']:.2f} cm ({100 * r['wall_runup_error']:+.1f} %); first-wave "
-            f"peaks (volume gauges) against Briggs et al. (1995): {peaks or 'none reached yet'}")
+    wall = (f"wall runup {100 * r['wall_runup']:.1f} cm against the measured {100 * r['wall_runup_lab']:.2f} cm "
+            f"({100 * r['wall_runup_error']:+.1f} %)" if np.isfinite(r["wall_runup"]) else
+            "the run ended before the first wave passed gauge 10: no wall runup reading (run longer)")
+    return (f"composite beach case {r['case']}: {wall}; first-wave peaks (volume gauges) against "
+            f"Briggs et al. (1995): {peaks or 'none reached yet'}")

@@ -32,6 +32,7 @@ from scipy.spatial import cKDTree
 from jaxmps import data
 from jaxmps.analysis import runup as runup_readings
 from jaxmps.cases import boundaries
+from jaxmps.cases.flume import BREAKING, VOLUME_GAUGE_SIGMA, default_stroke
 from jaxmps.cases.probes import (
     ColumnHeight,
     PaddleDisplacement,
@@ -49,16 +50,12 @@ from jaxmps.core.validation import ConfigError, Key
 from jaxmps.motion.paddles import LAWS, SOLITARY_LAWS, PistonMotion, get_law, peak_speed, solitary_constants
 from jaxmps.motion.table import UNITS, Table, load_table
 
-#: standard deviation of the volume gauges' Gaussian window, in spacings (as in the flat flume)
-VOLUME_GAUGE_SIGMA = 1.5
 #: wet-bed band of the shoreline probe above the bed line, in spacings: a particle resting on the
 #: staircase bed sits at most one spacing above the line, one bouncing off it a little higher
 SHORE_BAND = 2.0
 #: smallest distance (in spacings) of a fluid node of the still water from the bed line and the
 #: end wall: a node nearer than this to the wall layers laid along a slope would start squeezed
 FLUID_CLEARANCE = 0.75
-#: breaking limit of a solitary wave on the flat part, H / d (McCowan 0.78)
-BREAKING = 0.78
 #: paddle laws of the beaches: the theoretical ones and a measured record
 BEACH_LAWS = (*LAWS, Table.name)
 
@@ -114,17 +111,35 @@ def _table_law(s) -> Table:
     return load_table(s["paddle_file"], s["paddle_column"], s["paddle_time_offset"], s["paddle_units"])
 
 
+#: keys that only one kind of paddle law reads: (keys, the laws that read them)
+LAW_KEYS = ((("paddle_file", "paddle_column", "paddle_time_offset"), (Table.name,)),
+            (("A", "t0"), tuple(n for n in LAWS if n not in SOLITARY_LAWS)))
+
+
 def paddle_of(s, H: float, h: float):
     """(law, Params leaves it reads, stroke m, peak speed m/s) of the keys ``s`` for a wave of
-    height H (m) on depth h (m). The stroke laws' A and t0 default to Goring's stroke for H."""
+    height H (m) on depth h (m). The stroke laws' A and t0 default to Goring's stroke for H.
+
+    Raises:
+      ConfigError: a key the chosen law does not read (it would be silently ignored), or a
+        paddle_H / paddle_h / paddle_A / paddle_t0 leaf set directly (the case sets them).
+    """
     name = s["paddle_law"]
-    _, c, S, T = solitary_constants(H, h, G)
+    for keys, laws in LAW_KEYS:
+        for k in keys:
+            if s.get(k) is not None and name not in laws:
+                raise ConfigError(f"{k} is read by paddle_law={' or '.join(laws)} only, not "
+                                  f"paddle_law={name}: drop it or choose that law")
+    for k in ("paddle_H", "paddle_h", "paddle_A", "paddle_t0"):
+        if s.get(k) is not None:
+            raise ConfigError(f"{k} is set by the beach from its keys H, d, A, t0; set those instead")
     if name == Table.name:
         law = _table_law(s)
         return law, {}, law.stroke, law.peak_speed()
     law = get_law(name)
-    A = s["A"] if s["A"] is not None else S
-    t0 = s["t0"] if s["t0"] is not None else math.pi * S * (h + H) / (2.0 * c * H)
+    A_def, t0_def = default_stroke(H, h)
+    A = s["A"] if s["A"] is not None else A_def
+    t0 = s["t0"] if s["t0"] is not None else t0_def
     stroke = solitary_constants(H, h, G, law.theory)[2] if name in SOLITARY_LAWS else A
     if stroke <= 0:
         raise ConfigError(f"stroke A={stroke:g} m drives the paddle backwards off the flume; A must be positive")
@@ -134,17 +149,20 @@ def paddle_of(s, H: float, h: float):
 
 def _beach_geometry(s, bed_x, bed_z, h: float, x_end: float, wall_h: float, law, params,
                     stroke: float, u_max: float, gauges: list[tuple[str, float]],
-                    extra_probes=(), info=None) -> Geometry:
+                    extra_probes=(), info=None, flat_end: float | None = None) -> Geometry:
     """Particles, probes and domain of a paddle flume over the bed polyline (``bed_x``,
     ``bed_z``), m, still water to z = h (m), the solid closed by a vertical wall at ``x_end``
-    (m) up to ``wall_h`` (m)."""
+    (m) up to ``wall_h`` (m). The paddle must stay on the flat bed, before ``flat_end`` (m)."""
     l0 = s["dx"]
     nw, nd = wall_layers(s)
     layers = nw + nd
-    if stroke > 0.5 * x_end:
-        raise ConfigError(f"the paddle stroke {stroke:.4g} m exceeds half the flume ({x_end:g} m): "
-                          f"use a smaller wave or a longer flume")
-    x_lo = -(2 * layers) * l0
+    flat_end = x_end if flat_end is None else flat_end
+    if stroke > min(0.5 * x_end, flat_end - 2 * l0):
+        raise ConfigError(f"the paddle stroke {stroke:.4g} m drives the paddle beyond the flat bed "
+                          f"({flat_end:g} m) or half the flume ({x_end:g} m): use a smaller wave or "
+                          f"a longer flat part (flume_length)")
+    back = law.reach_back if isinstance(law, Table) else 0.0
+    x_lo = -(2 * layers) * l0 - back
     bed, bkinds = boundaries.bed_layers(bed_x, bed_z, (x_lo, x_end - 0.5 * l0), l0, nw, nd)
     z_wall = float(bed_level(x_end, bed_x, bed_z))
     end, ekinds = boundaries.end_wall(x_end, z_wall - (layers - 1) * l0, wall_h, l0, nw, nd)
@@ -193,7 +211,7 @@ def _beach_geometry(s, bed_x, bed_z, h: float, x_end: float, wall_h: float, law,
     pad = (layers + 1) * l0
     lo = (x_lo - pad, -(layers - 1) * l0 - pad)
     hi = (x_end + layers * l0 + pad, wall_h + s["domain_margin"])
-    info = {"depth_built": h, "shore_x": x_shore, "paddle_slots": [start, stop],
+    info = {"depth_built": h, "shore_x": x_shore, "x_end": x_end, "paddle_slots": [start, stop],
             "paddle_stroke": stroke, "bed_x": list(map(float, bed_x)), "bed_z": list(map(float, bed_z)),
             **(info or {})}
     return Geometry(pos, kind, tuple(probes), lo, hi, 2.0 * u_max, info, motions=(motion,), params=params)
@@ -234,7 +252,7 @@ def build_plane_beach(s) -> Geometry:
     bed_x, bed_z = (-1e3, toe, x_end, 1e3), (0.0, 0.0, z_top, z_top)
     u_max = max(u_paddle, math.sqrt(2.0 * G * min(lay["top"], 2.0 * s["H"])), lay["c"] * s["H"] / (h + s["H"]))
     gauges = [("H", lay["x_gauge"])] + [(str(n), float(x)) for n, x in enumerate(s["gauges"], 1)]
-    return _beach_geometry(s, bed_x, bed_z, h, x_end, wall_h, law, params, stroke, u_max, gauges, info={
+    return _beach_geometry(s, bed_x, bed_z, h, x_end, wall_h, law, params, stroke, u_max, gauges, flat_end=toe, info={
         "toe": toe, "X0": h * cot, "beach_top": lay["top"], "incident_x": lay["x_gauge"],
         "wave_k": lay["k"], "celerity": lay["c"], "H_over_d": s["H"] / h})
 
@@ -258,11 +276,10 @@ COMPOSITE_KEYS: dict[str, Key] = {
 def composite_layout() -> dict:
     """The bundled flume geometry: bed breakpoints (x m, still depth m), the gauges (name ->
     x m, depth m) and the wall's x (m)."""
-    rows = [line for line in open(data.path(COMPOSITE_GEOMETRY)) if line.strip() and not line.startswith("#")]
-    table = [r.strip().split(",") for r in rows[1:]]
-    bed = sorted((float(x), float(z)) for name, kind, x, z in table if kind == "bed")
-    gauges = {name: (float(x), float(z)) for name, kind, x, z in table if kind == "gauge"}
-    return {"bed": bed, "gauges": gauges, "wall_x": bed[-1][0]}
+    _, table = data.rows(COMPOSITE_GEOMETRY)
+    bed = sorted((float(r["x_m"]), float(r["depth_m"])) for r in table if r["kind"] == "bed")
+    gauges = {r["name"]: (float(r["x_m"]), float(r["depth_m"])) for r in table if r["kind"] == "gauge"}
+    return {"bed": bed, "gauges": gauges, "wall_x": bed[-1][0], "toe": bed[1][0]}
 
 
 def build_composite_beach(s) -> Geometry:
@@ -274,8 +291,11 @@ def build_composite_beach(s) -> Geometry:
     if n_h < 3:
         raise ConfigError(f"dx={l0:g} m is too coarse for the depth {d0:g} m (needs >= 3 layers)")
     h = n_h * l0
+    # the still depths below the water are the lab's wherever the lattice's depth h allows: on
+    # the slopes exactly, on the flat part h (the lattice rounds it; depth_error in the info)
     bed_x = (-1e3,) + tuple(x for x, _ in lay["bed"]) + (1e3,)
-    bed_z = tuple(d0 - z for z in (d0,) + tuple(z for _, z in lay["bed"]) + (lay["bed"][-1][1],))
+    depths = (d0,) + tuple(z for _, z in lay["bed"]) + (lay["bed"][-1][1],)
+    bed_z = tuple(max(0.0, h - z) for z in depths)
     x_wall = lay["wall_x"]
     if s["wall_height"] < h + 3 * l0:
         raise ConfigError(f"wall_height={s['wall_height']:g} m must exceed the depth {h:g} m by 3 dx")
@@ -287,9 +307,9 @@ def build_composite_beach(s) -> Geometry:
         f"x = {x_wall:g} m, above the still level {h:.4f} m"))
     c = math.sqrt(G * h)
     return _beach_geometry(s, bed_x, bed_z, h, x_wall, s["wall_height"], law, {}, law.stroke,
-                           max(law.peak_speed(), c), gauges, extra_probes=(wall,), info={
-                               "lab_time_offset": COMPOSITE_T0, "wall_x": x_wall,
-                               "gauge_x": dict(gauges), "depth_csv": d0})
+                           max(law.peak_speed(), c), gauges, extra_probes=(wall,), flat_end=lay["toe"],
+                           info={"lab_time_offset": COMPOSITE_T0, "wall_x": x_wall, "gauge_x": dict(gauges),
+                                 "depth_csv": d0, "depth_error": h / d0 - 1.0})
 
 
 register(
@@ -303,7 +323,8 @@ register(
     CaseSpec(
         "composite_beach", "Briggs et al. (1995) composite beach with its vertical wall, driven by the "
         "measured paddle (NTHMP BP5)", COMPOSITE_KEYS, build_composite_beach,
-        # t_end: the waves reach the wall 16-18 s after the record starts (lab clock 274-276 s)
-        dt=1e-3, t_end=20.0, dx_ref=0.01, summary=runup_readings.composite_line,
+        # t_end: the waves reach the wall 16-22 s after the record starts (lab clock 274-280 s;
+        # case A's slow wave last)
+        dt=1e-3, t_end=25.0, dx_ref=0.01, summary=runup_readings.composite_line,
         defaults=dict(dx=0.02, model="ip1", grad_correction=1.0, p_art=10.0, re_grad=2.5)),
 )

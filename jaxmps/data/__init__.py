@@ -53,3 +53,12 @@ def load(name: str) -> tuple[list[str], np.ndarray]:
         lines = [line for line in f if line.strip() and not line.startswith("#")]
     header = [h.strip() for h in lines[0].split(",")]
     return header, np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+
+
+def rows(name: str) -> tuple[list[str], list[dict[str, str]]]:
+    """(column names, one dict per row of strings) of dataset ``name``, for tables with text
+    columns (:func:`load` reads numeric ones); ``#`` lines skipped."""
+    with open(path(name)) as f:
+        lines = [line.strip() for line in f if line.strip() and not line.startswith("#")]
+    header = [h.strip() for h in lines[0].split(",")]
+    return header, [dict(zip(header, (v.strip() for v in line.split(",")))) for line in lines[1:]]

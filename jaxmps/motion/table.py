@@ -62,11 +62,26 @@ class Table(PaddleLaw):
         c, s, inside = self._piece(t)
         return jnp.where(inside, (3.0 * c[0] * s + 2.0 * c[1]) * s + c[2], 0.0)
 
+    def _played(self) -> np.ndarray:
+        """Positions (m) at the knots from t = 0 on, after X(0) (the motion is X(t) - X(0))."""
+        x = np.asarray(self.coef[3] + (self.end_position,))
+        return x[np.asarray(self.times) > 0.0] - self.start_position
+
+    @property
+    def start_position(self) -> float:
+        """X(0), m (the record evaluated at the run's start)."""
+        return float(self.position(np.float64(0.0), None))
+
     @property
     def stroke(self) -> float:
-        """Largest displacement from the first sample, m (host-side, for the flume checks)."""
-        x = np.asarray(self.coef[3] + (self.end_position,))
-        return float(np.max(np.abs(x - x[0])))
+        """Largest displacement from X(0) over the played record, m (host-side, for the flume
+        checks)."""
+        return float(np.max(np.abs(np.concatenate([[0.0], self._played()]))))
+
+    @property
+    def reach_back(self) -> float:
+        """Largest displacement behind X(0), m (>= 0): room the flume needs behind the paddle."""
+        return float(max(0.0, -np.min(np.concatenate([[0.0], self._played()]))))
 
     @property
     def end_position(self) -> float:
@@ -144,4 +159,10 @@ def load_table(path: str, column: str | None = None, time_offset: float | None =
     if t[-1] - t0 <= 0:
         raise ConfigError(f"paddle_time_offset={t0:g} s lies after the record's last sample "
                           f"({t[-1]:g} s): nothing of the record would be played")
-    return spline_table(t - t0, x * UNITS[units])
+    law = spline_table(t - t0, x * UNITS[units])
+    u0 = abs(float(law.velocity(np.float64(0.0), None)))
+    if u0 > 1e-4:
+        raise ConfigError(f"paddle_time_offset={t0:g} s starts the record while the paddle moves at "
+                          f"{u0:.3g} m/s (the run starts from rest): use an offset at or before a "
+                          f"sample where the paddle is at rest")
+    return law

@@ -29,6 +29,7 @@ VALIDATIONS: dict[str, Validation] = {}
 
 
 def register(*validations: Validation) -> None:
+    """Add validations to :data:`VALIDATIONS` (a name may be registered once)."""
     for v in validations:
         if v.name in VALIDATIONS:
             raise ValueError(f"validation {v.name!r} is registered twice")

@@ -172,9 +172,16 @@ def baseline_of(results: list[Result]) -> dict[str, dict[str, float]]:
 
 
 def regressions(results: list[Result], baseline: dict[str, dict[str, float]]) -> list[str]:
-    """One line per quantity farther from its baseline value than its tolerance, or not finite.
-    Quantities missing from the baseline are not checked (a new validation records its own)."""
+    """One line per quantity farther from its baseline value than its tolerance, or not finite,
+    and per baseline quantity of a validation that ran but did not measure it (a quantity that
+    disappears is a regression too). Quantities missing from the baseline are not checked (a new
+    validation records its own)."""
     out = []
+    ran = {r.name: {q.name for q in r.quantities} for r in results}
+    for key in sorted(baseline):
+        name, quantity = key.split("/", 1)
+        if name in ran and quantity not in ran[name]:
+            out.append(f"{key}: in the baseline but not measured")
     for r in results:
         for q in r.quantities:
             b = baseline.get(f"{r.name}/{q.name}")

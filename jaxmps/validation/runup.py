@@ -12,6 +12,7 @@ from jaxmps import data
 from jaxmps.analysis import runup
 from jaxmps.cases import make_case
 from jaxmps.core.constants import G
+from jaxmps.core.state import Kind
 from jaxmps.motion.paddles import solitary_constants
 from jaxmps.run.driver import simulate
 from jaxmps.validation.registry import Validation, register
@@ -28,9 +29,10 @@ FRAME_DT = 0.02
 def plane_t_end(H: float, h: float, toe: float, cot: float) -> float:
     """Simulated time (s) that covers the maximum runup of a paddle-made wave of height H (m) on
     depth h (m): the paddle's half-duration, the crest's travel at sqrt(g (h + H)) to the toe and
-    at the slower mean speed sqrt(g h / 2) up the slope, and 25 % more."""
+    up the slope at the local linear speed sqrt(g z) (z the depth; travel time 2 X0 / sqrt(g h)
+    over the toe-to-shore distance X0 = h cot), and 25 % more."""
     _, c, _, T = solitary_constants(H, h, G, "rayleigh")
-    return 1.25 * (0.5 * T + toe / c + h * cot / math.sqrt(0.5 * G * h))
+    return 1.25 * (0.5 * T + toe / c + 2.0 * h * cot / math.sqrt(G * h))
 
 
 def run_plane(dx: float, H_over_d: float, d: float = 0.16, t_star: float = 0.0):
@@ -50,10 +52,10 @@ def run_plane(dx: float, H_over_d: float, d: float = 0.16, t_star: float = 0.0):
 def containment(run) -> list[Quantity]:
     """Mass and walls over a beach run's frames: fluid particles lost (removed or out of the
     domain; 0: the mass is conserved exactly, each particle carrying rho l0^2), the most fluid
-    particles found below the bed line or behind the paddle's face in any frame (0: none passed
-    through a wall)."""
+    particles found below the bed line, behind the paddle's face or beyond the end wall in any
+    frame (0: none passed through a wall; frames only, not every step)."""
     s, fr = run.settings, run.frames
-    fluid = run.kind == 0
+    fluid = run.kind == Kind.FLUID
     pos, act = np.asarray(fr["position"]), np.asarray(fr["active"])
     lost = int(np.sum(act[0] & fluid) - np.sum(act[-1] & fluid))
     bed_x, bed_z = np.asarray(s["bed_x"]), np.asarray(s["bed_z"])
@@ -65,7 +67,7 @@ def containment(run) -> list[Quantity]:
         p = pos[k][fluid & act[k]]
         below = p[:, 1] < np.interp(p[:, 0], bed_x, bed_z)
         xp = np.interp(t[k], paddle_t, paddle) if t[k] >= paddle_t[0] else 0.0
-        through = max(through, int(np.sum(below | (p[:, 0] < xp))))
+        through = max(through, int(np.sum(below | (p[:, 0] < xp) | (p[:, 0] > s["x_end"]))))
     return [Quantity("fluid_particles_lost", float(lost), 0.0, units="particles", relative=False, target=0.0,
                      tolerance=0.0, source="mass conservation"),
             Quantity("particles_through_walls", float(through), 0.0, units="particles", relative=False,
@@ -79,8 +81,8 @@ def measure_bp4(tier: Tier, out: str) -> Result:
 
 #: resolution of the non-breaking case: its wave is 3 mm high on d = 0.16 m, so a particle method
 #: needs dx <= H / 5 ~ 0.6 mm (d/dx ~ 270, ~5 million particles over the flume) to resolve it;
-#: the full tier runs what a CPU allows
-BP4_NONBREAKING_DX = 0.01
+#: the full tier runs what a CPU allows in minutes (H = 0.15 dx: the wave is not resolved)
+BP4_NONBREAKING_DX = 0.02
 
 
 def measure_bp4_nonbreaking(tier: Tier, out: str) -> Result:
@@ -106,7 +108,7 @@ def bp4(tier: Tier, out: str, hd: float, dx: float, name: str) -> Result:
     if pr.get("shift") is not None:
         q.append(Quantity("clock_shift", pr["shift"], 0.0, units="t*", relative=False,
                           source="crest of the t* = 15 profile against the benchmark's origin X0 + L"))
-    fig, ax = new_figure(len(pr["profiles"]) + 1, 1, (7.0, 9.0))
+    fig, ax = new_figure(len(pr["profiles"]) + 1, 1, (7.0, 2.0 + 1.8 * len(pr["profiles"])))
     meas = runup.bp4_profiles(hd)
     for a, (ts, p) in zip(ax[:, 0], pr["profiles"].items()):
         a.plot(p["model"][:, 0], p["model"][:, 1], "C0-", lw=1, label="jaxmps")
@@ -115,8 +117,9 @@ def bp4(tier: Tier, out: str, hd: float, dx: float, name: str) -> Result:
         a.plot(x, -x / case.settings["slope"], "k-", lw=0.6)
         a.set(xlim=(-8, 25), ylim=(-0.5 * hd, 1.7 * hd), ylabel="eta/d")
         a.text(0.98, 0.8, f"t* = {ts:g}, RMSE {100 * p['rmse_H']:.0f} % of H", transform=a.transAxes, ha="right")
-    ax[0, 0].legend(loc="upper left", fontsize=8)
-    ax[-2, 0].set_xlabel("x/d (offshore of the still shoreline)")
+    if pr["profiles"]:
+        ax[0, 0].legend(loc="upper left", fontsize=8)
+        ax[-2, 0].set_xlabel("x/d (offshore of the still shoreline)")
     t, r = run.probes["runup"]
     d = case.settings["depth_built"]
     ax[-1, 0].plot(t, np.asarray(r) / d, "C0-")
@@ -124,9 +127,12 @@ def bp4(tier: Tier, out: str, hd: float, dx: float, name: str) -> Result:
     ax[-1, 0].set(xlabel="t (s)", ylabel="runup R/d")
     ax[-1, 0].legend(fontsize=8)
     kind = "breaking" if hd > runup.BREAKING_ONSET else "non-breaking"
+    notes = "" if pr["profiles"] else "No profile compared: the model's crest never matched the first profile's."
+    if not rr["complete"]:
+        notes += " The runup was still rising at the run's end (a lower bound)."
     return Result(name, f"NTHMP BP4: solitary wave H/d = {hd:g} ({kind}) on the 1:19.85 plane beach; "
                   f"profiles after matching the crest of the first profile, and the maximum runup",
-                  tier, case_settings(case), q, save_figure(fig, out, name))
+                  tier, case_settings(case), q, save_figure(fig, out, name), notes=notes.strip())
 
 
 #: the runup curve's heights (H/d), from the non-breaking to the strongly breaking
@@ -169,6 +175,8 @@ BP5_T_END = {"A": 25.0, "B": 20.0, "C": 20.0}
 
 
 def measure_bp5(case_name: str):
+    """The ``measure`` of BP5 case ``case_name``: gauges 4-10 (volume gauges) against Briggs et
+    al.'s records on the lab clock, the wall runup against the measured, and the containment."""
     def measure(tier: Tier, out: str) -> Result:
         dx, dt = BP5_DX[tier]
         case = make_case("composite_beach", dx=dx, dt=dt, case=case_name)

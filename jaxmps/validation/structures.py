@@ -76,14 +76,11 @@ def measure_csm3(tier: Tier, out: str) -> Result:
 
 
 def _csm3_row(quantity: str) -> dict[str, float]:
-    path = data.path("turek_hron_2006_benchmark_values")
-    rows = [line.strip().split(",") for line in open(path) if line.strip() and not line.startswith("#")]
-    head = rows[0]
-    for r in rows[1:]:
-        row = dict(zip(head, r))
+    _, rows = data.rows("turek_hron_2006_benchmark_values")
+    for row in rows:
         if row["case"] == "CSM3" and row["quantity"] == quantity:
             return {k: float(row[k]) for k in ("mean", "amplitude", "frequency_hz")}
-    raise KeyError(f"no CSM3 row {quantity!r} in {path}")
+    raise KeyError(f"no CSM3 row {quantity!r} in the Turek & Hron table")
 
 
 REEF = {Tier.CI: (dict(dx=0.02, dt=2e-3), 0.16), Tier.FULL: (dict(dx=0.02, dt=2e-3), 5.5)}

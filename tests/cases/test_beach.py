@@ -86,9 +86,21 @@ def test_composite_beach_bed_and_gauges_follow_the_usace_flume():
     assert "wall_runup" in {p.name for p in case.probes}
 
 
-def test_bad_beach_input_is_refused():
+def test_bad_beach_input_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="paddle_file"):
         jaxmps.make_case("plane_beach", dx=DX, paddle_law="table")
+    with pytest.raises(ConfigError, match="paddle_file is read by paddle_law=table only"):
+        jaxmps.make_case("plane_beach", dx=DX, paddle_file="x.csv")
+    with pytest.raises(ConfigError, match="A is read by paddle_law="):
+        jaxmps.make_case("plane_beach", dx=DX, A=0.1)
+    with pytest.raises(ConfigError, match="paddle_H is set by the beach"):
+        jaxmps.make_case("plane_beach", dx=DX, paddle_H=0.05)
+    with pytest.raises(ConfigError, match="beyond the flat bed"):
+        jaxmps.make_case("plane_beach", dx=DX, flume_length=0.2)
+    f = tmp_path / "moving.csv"
+    f.write_text("t,x\n" + "\n".join(f"{0.1 * i:.1f},{0.01 * i * i:.4f}" for i in range(10)))
+    with pytest.raises(ConfigError, match="while the paddle moves"):
+        jaxmps.make_case("plane_beach", dx=DX, paddle_law="table", paddle_file=str(f), paddle_time_offset=0.5)
     with pytest.raises(ConfigError, match="breaking limit"):
         jaxmps.make_case("plane_beach", dx=DX, H=0.13)
     with pytest.raises(ConfigError, match="incident_gauge"):
@@ -137,7 +149,7 @@ def test_surface_and_gauge_readings():
     i, j = np.meshgrid(np.arange(50), np.arange(10), indexing="ij")
     p = np.stack([i.ravel() * l0, j.ravel() * l0], 1)
     p = np.concatenate([p, [[0.25, 0.5]]])
-    z = runup.surface(p, np.ones(len(p), bool), l0, np.arange(0.0, 0.5, 0.02) - 0.005)
+    z = runup.surface(p, np.ones(len(p), bool), l0, np.arange(0.0, 0.5, 0.02) - 0.005, 2.1)
     np.testing.assert_allclose(z, 0.09)
     t = np.linspace(0.0, 10.0, 2001)
     eta = 0.05 / np.cosh(2.0 * (t - 5.0)) ** 2
@@ -145,3 +157,8 @@ def test_surface_and_gauge_readings():
     assert g["arrival_error"] == pytest.approx(0.3, abs=0.01)
     assert g["peak_error"] == pytest.approx(0.0, abs=1e-9)
     assert g["rmse"] > 0.0
+    # a reflection 4 s later and twice as high is not the first wave, in either record
+    both = eta + 0.1 / np.cosh(2.0 * (t - 9.0)) ** 2
+    g = runup.gauge_readings(t, 0.8 * both, t, both)
+    assert g["lab_peak"] == pytest.approx(0.05, rel=1e-3) and g["lab_peak_time"] == pytest.approx(5.0, abs=0.01)
+    assert g["peak_error"] == pytest.approx(-0.2, abs=1e-3)

@@ -121,6 +121,11 @@ def crest_x(x: np.ndarray, eta: np.ndarray) -> float:
     return float(x[i])
 
 
+#: particle spacings per wave height for a resolved profile (the crest then spans several layers of
+#: particles; the non-breaking H/d = 0.0185 case at d = 0.16 m needs dx <= 0.6 mm)
+MIN_SPACINGS_PER_H = 5.0
+
+
 def profile_readings(run, H_over_d: float | None = None) -> dict:
     """Model profiles of a ``plane_beach`` run against the measured BP4 profiles.
 
@@ -129,7 +134,8 @@ def profile_readings(run, H_over_d: float | None = None) -> dict:
     (highest connected particle offshore of the shoreline) reaches the first profile's crest. The
     nominal origin, the model's crest passing X1 (:func:`bp4_origin`), is reported beside it as
     ``shift`` (t* units). Errors are over the measured points where the model has water (eta/d),
-    in units of d and of H.
+    in units of d and of H. A wave lower than one particle spacing is not compared (``note``
+    says so and the spacing it needs).
 
     Returns:
       dict with ``H_over_d`` (the benchmark's), ``shift``, ``t_s`` (s), and per profile t*:
@@ -142,6 +148,11 @@ def profile_readings(run, H_over_d: float | None = None) -> dict:
     if abs(s["H_over_d"] / hd - 1.0) > 0.1 or abs(float(s["slope"]) - LAB_SLOPE) > 1e-6:
         return {"H_over_d": hd, "t_match": None, "profiles": {}, "complete": False,
                 "note": f"no BP4 profiles for H/d = {s['H_over_d']:.3g} on 1:{s['slope']:g}"}
+    if hd * d < l0:  # a crest below one particle spacing is the still surface's noise, not a wave
+        return {"H_over_d": hd, "t_match": None, "profiles": {}, "complete": False,
+                "note": f"no profile compared: the wave (H = {hd * d / l0:.2f} dx) is below one particle "
+                        f"spacing, so its crest cannot be told from the surface's noise; it needs "
+                        f"dx <= {hd * d / MIN_SPACINGS_PER_H:.2g} m"}
     meas = bp4_profiles(hd)
     fluid = run.kind == Kind.FLUID
     x_far = x_shore - (bp4_origin(hd, float(s["slope"])) + 3.0) * d  # 3 d offshore of X1
@@ -263,6 +274,11 @@ def summary_line(run) -> str | None:
     return line
 
 
+#: a measured wave is compared only where it is this many times the model gauge's still-water
+#: noise (standard deviation); 3: the wave's crest then stands clear of the noise's peaks
+NOISE_RATIO = 3.0
+
+
 def gauge_readings(t_model, eta_model, t_lab, eta_lab, window: float = 2.0) -> dict:
     """A model gauge record against a measured one on the same clock (s), elevations in m.
 
@@ -272,7 +288,9 @@ def gauge_readings(t_model, eta_model, t_lab, eta_lab, window: float = 2.0) -> d
     its own first-wave peak, both searched from the measured arrival - ``window`` to the measured
     arrival + 2 ``window`` (so neither a drift of the still level long before the wave nor a later
     reflection reads as the wave). RMSE: from the measured arrival - ``window`` to its first-wave
-    peak + ``window``.
+    peak + ``window``. ``noise``: the model record's standard deviation before that search (its
+    still water's noise); ``resolved``: the measured wave is at least NOISE_RATIO times it (else
+    the model's peak and arrival are of its noise, not of the wave).
     """
     t_model, eta_model, t_lab, eta_lab = (np.asarray(a, float) for a in (t_model, eta_model, t_lab, eta_lab))
     over = np.nonzero(eta_lab >= 0.2 * np.max(eta_lab))[0]
@@ -287,13 +305,16 @@ def gauge_readings(t_model, eta_model, t_lab, eta_lab, window: float = 2.0) -> d
         a_model = float(t_model[i[0]]) if len(i) else None
     else:
         model_peak, a_model = float("nan"), None
+    still = t_model < a_lab - window
+    noise = float(np.std(eta_model[still])) if still.sum() > 1 else float("nan")
     w = (t_lab >= a_lab - window) & (t_lab <= t_peak + window) & (t_lab <= t_model[-1])
     em = np.interp(t_lab[w], t_model, eta_model)
     rmse = float(np.sqrt(np.mean((em - eta_lab[w]) ** 2))) if w.any() else float("nan")
     return {"lab_peak": lab_peak, "lab_peak_time": t_peak, "model_peak": model_peak,
             "peak_error": model_peak / lab_peak - 1.0, "lab_arrival": a_lab, "model_arrival": a_model,
             "arrival_error": None if a_model is None else a_model - a_lab,
-            "rmse": rmse, "rmse_peak": rmse / lab_peak}
+            "rmse": rmse, "rmse_peak": rmse / lab_peak, "noise": noise,
+            "resolved": bool(lab_peak >= NOISE_RATIO * noise)}
 
 
 COMPOSITE_GAUGES = "runup/briggs1995_composite_beach_gauges_case{case}"
@@ -313,7 +334,8 @@ def composite_readings(run, probe: str = "volume") -> dict | None:
     """A ``composite_beach`` run against Briggs et al. (1995): for gauges 4-10 the
     :func:`gauge_readings` of the model's ``<probe>_<n>`` record on the lab clock (t +
     ``lab_time_offset``) against the measured one, and the maximum wall runup against the
-    measured (m). None for other cases."""
+    measured (m), with ``wall_noise`` (the highest wall reading before the wave, splash) and
+    ``wall_resolved`` (the measured runup at least twice that). None for other cases."""
     if run.case != "composite_beach":
         return None
     s = run.settings
@@ -335,9 +357,13 @@ def composite_readings(run, probe: str = "volume") -> dict | None:
     R = float(np.max(r))
     # the wall's runup follows the first wave at the last gauge, 0.43 m before the wall
     reached = 10 in out["gauges"]
+    # splash at the wall before the wave: the probe's noise floor (the runup is read only above it)
+    before = t + offset < (out["gauges"][10]["lab_arrival"] - 2.0 if reached else -np.inf)
+    floor = float(np.max(r[before])) if before.any() else float("nan")
     out.update(wall_runup=R if reached else float("nan"), wall_runup_lab=R_lab,
                wall_runup_error=R / R_lab - 1.0 if reached else float("nan"),
-               wall_runup_time=float(t[int(np.argmax(r))]) + offset)
+               wall_runup_time=float(t[int(np.argmax(r))]) + offset, wall_noise=floor,
+               wall_resolved=bool(reached and R_lab >= 2.0 * floor))
     return out
 
 

@@ -103,13 +103,13 @@ class Result:
                 "figure": self.figure, "wall_s": self.wall_s, "notes": self.notes, "failed": self.failed}
 
 
-def _fmt(v, units="") -> str:
+def _fmt(v, units="", digits: int = 3) -> str:
     if v is None:
         return "-"
     if isinstance(v, float) and not math.isfinite(v):
         return "nan"
     a = abs(v)
-    s = f"{v:.3g}" if (a >= 1e-3 and a < 1e4) or a == 0 else f"{v:.3e}"
+    s = f"{v:.{digits}g}" if (a >= 1e-3 and a < 1e4) or a == 0 else f"{v:.{digits}e}"
     return s + ("" if units in ("", "-") else f" {units}")
 
 
@@ -138,7 +138,9 @@ def markdown(results: list[Result]) -> str:
         if r.failed:
             lines.append(f"| {r.name} | (failed: see below) | - | - | - | - | - |")
         for q in r.quantities:
-            lines.append(f"| {r.name} | {q.name} | {_fmt(q.value, q.units)} | {_fmt(q.reference, q.units)} | "
+            # an absolute error on a large value (an arrival on the lab clock, 270 s): enough digits to see it
+            dg = 5 if not q.relative and q.reference is not None and abs(q.reference) >= 100 else 3
+            lines.append(f"| {r.name} | {q.name} | {_fmt(q.value, q.units, dg)} | {_fmt(q.reference, q.units, dg)} | "
                          f"{_err(q)} | {_target(q)} | {q.verdict} |")
     for r in results:
         lines += ["", f"## {r.name}", "", r.description, "",

@@ -127,7 +127,11 @@ def bp4(tier: Tier, out: str, hd: float, dx: float, name: str) -> Result:
     ax[-1, 0].set(xlabel="t (s)", ylabel="runup R/d")
     ax[-1, 0].legend(fontsize=8)
     kind = "breaking" if hd > runup.BREAKING_ONSET else "non-breaking"
-    notes = "" if pr["profiles"] else "No profile compared: the model's crest never matched the first profile's."
+    note = pr.get("note", "no profile compared: the model's crest never matched the first profile's")
+    notes = "" if pr["profiles"] else note[0].upper() + note[1:] + "."
+    if hd * case.settings["depth_built"] < dx:
+        notes += (f" The wave is {hd * case.settings['depth_built'] / dx:.2f} spacings high: the incident reading "
+                  "and the runup are of a wave the lattice does not resolve.")
     if not rr["complete"]:
         notes += " The runup was still rising at the run's end (a lower bound)."
     return Result(name, f"NTHMP BP4: solitary wave H/d = {hd:g} ({kind}) on the 1:19.85 plane beach; "
@@ -142,10 +146,15 @@ CURVE_DX = 0.02
 
 def measure_curve(tier: Tier, out: str) -> Result:
     """R/d against the incident H/d over the lab points and the non-breaking law."""
+    return curve(tier, out, CURVE_DX)
+
+
+def curve(tier: Tier, out: str, dx: float, name: str = "bp4_runup_curve") -> Result:
+    """The runup curve at spacing ``dx`` (m): one ``plane_beach`` run per height of CURVE_HEIGHTS."""
     q, pts = [], []
     case = None
     for hd in CURVE_HEIGHTS:
-        case, run = run_plane(CURVE_DX, hd)
+        case, run = run_plane(dx, hd)
         rr = runup.runup_readings(run)
         pts.append((rr["H_over_d"], rr["R_over_d"], rr["trend"]))
         q.append(Quantity(f"R_over_d_at_{hd:g}", rr["R_over_d"], rr["trend"], target=0.10, tolerance=0.03,
@@ -158,12 +167,12 @@ def measure_curve(tier: Tier, out: str) -> Result:
     a.loglog(hh, runup.lab_trend(hh)[0], "k-", lw=0.6, label="lab trend")
     a.loglog(hh[hh < 0.1], runup.runup_law(hh[hh < 0.1]), "k--", lw=0.8, label="2.831 sqrt(cot b) (H/d)^1.25")
     p = np.array(pts)
-    a.loglog(p[:, 0], p[:, 1], "C3o", label=f"jaxmps dx = {CURVE_DX:g} m (d = 0.16 m)")
+    a.loglog(p[:, 0], p[:, 1], "C3o", label=f"jaxmps dx = {dx:g} m (d = 0.16 m)")
     a.set(xlabel="H/d", ylabel="R/d")
     a.legend(fontsize=8)
-    return Result("bp4_runup_curve", "Maximum runup against the incident height on the 1:19.85 beach, "
+    return Result(name, "Maximum runup against the incident height on the 1:19.85 beach, "
                   "over Synolakis's 77 laboratory points", tier, case_settings(case), q,
-                  save_figure(fig, out, "bp4_runup_curve"))
+                  save_figure(fig, out, name))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -175,43 +184,61 @@ BP5_T_END = {"A": 25.0, "B": 20.0, "C": 20.0}
 
 
 def measure_bp5(case_name: str):
-    """The ``measure`` of BP5 case ``case_name``: gauges 4-10 (volume gauges) against Briggs et
-    al.'s records on the lab clock, the wall runup against the measured, and the containment."""
+    """The ``measure`` of BP5 case ``case_name`` at its tier's resolution (:func:`bp5`)."""
     def measure(tier: Tier, out: str) -> Result:
-        dx, dt = BP5_DX[tier]
-        case = make_case("composite_beach", dx=dx, dt=dt, case=case_name)
-        run = simulate(case, t_end=BP5_T_END[case_name], every=int(round(0.1 / dt)))
-        r = runup.composite_readings(run)
-        q = [*containment(run), Quantity("wall_runup", r["wall_runup"], r["wall_runup_lab"], units="m", target=0.15,
-                      tolerance=0.3 * r["wall_runup_lab"], source=BRIGGS + " (run3abc)")]
-        for n, g in r["gauges"].items():
-            q.append(Quantity(f"G{n}_peak", g["model_peak"], g["lab_peak"], units="m", target=0.15,
-                              tolerance=0.3 * g["lab_peak"], source=BRIGGS + " (gauges)"))
-            if g["arrival_error"] is not None:
-                q.append(Quantity(f"G{n}_arrival", g["model_arrival"], g["lab_arrival"], units="s",
-                                  relative=False, tolerance=0.5, source=BRIGGS + " (gauges)"))
-            q.append(Quantity(f"G{n}_rmse", g["rmse_peak"], 0.0, units="peak", relative=False,
-                              tolerance=0.2, source=BRIGGS + " (first wave)"))
-        header, lab = data.load(runup.COMPOSITE_GAUGES.format(case=case_name))
-        off = case.settings["lab_time_offset"]
-        names = list(r["gauges"])
-        fig, ax = new_figure(len(names) + 1, 1, (7.0, 1.4 * (len(names) + 1)))
-        for a, n in zip(ax[:, 0], names):
-            t, v = run.probes[f"volume_{n}"]
-            a.plot(lab[:, 0], lab[:, header.index(f"G{n}_m")], "k-", lw=0.8, label="Briggs et al.")
-            a.plot(np.asarray(t) + off, v, "C0-", lw=1, label="jaxmps")
-            a.set_ylabel(f"G{n} (m)")
-            a.set_xlim(off + 5.0, off + BP5_T_END[case_name])
-        t, w = run.probes["wall_runup"]
-        ax[-1, 0].plot(np.asarray(t) + off, w, "C0-")
-        ax[-1, 0].axhline(r["wall_runup_lab"], color="k", ls="--", lw=0.8)
-        ax[-1, 0].set(xlabel="lab time (s)", ylabel="wall runup (m)", xlim=(off + 5.0, off + BP5_T_END[case_name]))
-        ax[0, 0].legend(fontsize=7, loc="upper left")
-        name = f"bp5_case{case_name}"
-        return Result(name, f"NTHMP BP5 case {case_name}: the composite beach driven by its measured paddle; "
-                      "gauges 4-10 (volume gauges) and the wall runup", tier, case_settings(case), q,
-                      save_figure(fig, out, name))
+        return bp5(case_name, tier, out, *BP5_DX[tier])
     return measure
+
+
+def bp5(case_name: str, tier: Tier, out: str, dx: float, dt: float, name: str | None = None) -> Result:
+    """BP5 case ``case_name`` at spacing ``dx`` (m) and step ``dt`` (s): gauges 4-10 (volume
+    gauges) against Briggs et al.'s records on the lab clock, the wall runup against the
+    measured, and the containment."""
+    case = make_case("composite_beach", dx=dx, dt=dt, case=case_name)
+    run = simulate(case, t_end=BP5_T_END[case_name], every=int(round(0.1 / dt)))
+    r = runup.composite_readings(run)
+    # a wave within the model's still-water noise is reported, not judged (its reading is the noise's)
+    q = [*containment(run), Quantity("wall_runup", r["wall_runup"], r["wall_runup_lab"], units="m",
+                                     target=0.15 if r["wall_resolved"] else None,
+                                     tolerance=0.3 * r["wall_runup_lab"], source=BRIGGS + " (run3abc)")]
+    noisy = [n for n, g in r["gauges"].items() if not g["resolved"]]
+    for n, g in r["gauges"].items():
+        q.append(Quantity(f"G{n}_peak", g["model_peak"], g["lab_peak"], units="m",
+                          target=0.15 if g["resolved"] else None,
+                          tolerance=0.3 * g["lab_peak"], source=BRIGGS + " (gauges)"))
+        if g["arrival_error"] is not None:
+            q.append(Quantity(f"G{n}_arrival", g["model_arrival"], g["lab_arrival"], units="s",
+                              relative=False, tolerance=0.5, source=BRIGGS + " (gauges)"))
+        q.append(Quantity(f"G{n}_rmse", g["rmse_peak"], 0.0, units="peak", relative=False,
+                          tolerance=0.2, source=BRIGGS + " (first wave)"))
+    header, lab = data.load(runup.COMPOSITE_GAUGES.format(case=case_name))
+    off = case.settings["lab_time_offset"]
+    names = list(r["gauges"])
+    fig, ax = new_figure(len(names) + 1, 1, (7.0, 1.4 * (len(names) + 1)))
+    for a, n in zip(ax[:, 0], names):
+        t, v = run.probes[f"volume_{n}"]
+        a.plot(lab[:, 0], lab[:, header.index(f"G{n}_m")], "k-", lw=0.8, label="Briggs et al.")
+        a.plot(np.asarray(t) + off, v, "C0-", lw=1, label="jaxmps")
+        a.set_ylabel(f"G{n} (m)")
+        a.set_xlim(off + 5.0, off + BP5_T_END[case_name])
+    t, w = run.probes["wall_runup"]
+    ax[-1, 0].plot(np.asarray(t) + off, w, "C0-")
+    ax[-1, 0].axhline(r["wall_runup_lab"], color="k", ls="--", lw=0.8)
+    ax[-1, 0].set(xlabel="lab time (s)", ylabel="wall runup (m)", xlim=(off + 5.0, off + BP5_T_END[case_name]))
+    ax[0, 0].legend(fontsize=7, loc="upper left")
+    name = name or f"bp5_case{case_name}"
+    notes = ""
+    if noisy:
+        notes += (f"Gauges {', '.join(f'G{n}' for n in noisy)}: the measured wave is less than "
+                  f"{runup.NOISE_RATIO:g} times the model gauge's still-water noise (standard deviation "
+                  f"{1000 * max(r['gauges'][n]['noise'] for n in noisy):.1f} mm at most, dx = {dx:g} m); their "
+                  "peaks and arrivals are reported, not judged.")
+    if not r["wall_resolved"]:
+        notes += (f" The wall's splash before the wave reached {100 * r['wall_noise']:.1f} cm, more than half "
+                  "the measured runup: the wall runup is reported, not judged.")
+    return Result(name, f"NTHMP BP5 case {case_name}: the composite beach driven by its measured paddle; "
+                  "gauges 4-10 (volume gauges) and the wall runup", tier, case_settings(case), q,
+                  save_figure(fig, out, name), notes=notes.strip())
 
 
 register(

@@ -144,7 +144,8 @@ def test_runup_law_and_lab_trend():
 
 def test_surface_and_gauge_readings():
     """The surface of a block is its top row; an isolated particle above it is splash; a gauge
-    record shifted by 0.3 s reads an arrival error of 0.3 s and no peak error."""
+    record shifted by 0.3 s reads an arrival error of 0.3 s and no peak error; a wave under three
+    times the model's still-water noise is not resolved."""
     l0 = 0.01
     i, j = np.meshgrid(np.arange(50), np.arange(10), indexing="ij")
     p = np.stack([i.ravel() * l0, j.ravel() * l0], 1)
@@ -156,9 +157,25 @@ def test_surface_and_gauge_readings():
     g = runup.gauge_readings(t + 0.3, eta, t, eta)
     assert g["arrival_error"] == pytest.approx(0.3, abs=0.01)
     assert g["peak_error"] == pytest.approx(0.0, abs=1e-9)
-    assert g["rmse"] > 0.0
+    assert g["rmse"] > 0.0 and g["resolved"]
+    # a model gauge whose still water moves by 0.02 m (sd) cannot resolve a 0.05 m wave
+    wobble = 0.02 * np.sqrt(2.0) * np.sin(2 * np.pi * 1.3 * t)
+    g = runup.gauge_readings(t, eta + wobble, t, eta)
+    assert g["noise"] == pytest.approx(0.02, rel=0.1) and not g["resolved"]
     # a reflection 4 s later and twice as high is not the first wave, in either record
     both = eta + 0.1 / np.cosh(2.0 * (t - 9.0)) ** 2
     g = runup.gauge_readings(t, 0.8 * both, t, both)
     assert g["lab_peak"] == pytest.approx(0.05, rel=1e-3) and g["lab_peak_time"] == pytest.approx(5.0, abs=0.01)
     assert g["peak_error"] == pytest.approx(-0.2, abs=1e-3)
+
+
+def test_a_wave_below_one_spacing_is_not_compared_with_the_profiles(plane):
+    """BP4's non-breaking wave (H/d = 0.0185, 3 mm on d = 0.16 m) at dx 0.04 is 0.07 spacings
+    high: its profiles are refused with the spacing they need (H / 5 = 0.6 mm), not matched to
+    the surface's noise."""
+    from types import SimpleNamespace
+
+    low = runup.profile_readings(SimpleNamespace(settings={**plane.settings, "H_over_d": 0.0185},
+                                                frames=None, kind=None))
+    assert low["profiles"] == {} and low["t_match"] is None
+    assert "below one particle spacing" in low["note"] and "dx <= 0.00059 m" in low["note"]

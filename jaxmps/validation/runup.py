@@ -104,6 +104,8 @@ def bp4(tier: Tier, out: str, hd: float, dx: float, name: str) -> Result:
         before = ts <= 20.0 or hd <= runup.BREAKING_ONSET  # H/d 0.30 breaks at about t* = 20
         q.append(Quantity(f"profile_rmse_t{ts:g}", p["rmse_H"], 0.0, units="H", relative=False,
                           target=0.10 if before else None, tolerance=0.05, source=SYNOLAKIS + " (profiles)"))
+        q.append(Quantity(f"profile_max_t{ts:g}", p["max"] / hd, 0.0, units="H", relative=False,
+                          tolerance=0.2, source=SYNOLAKIS + " (profiles, largest error over the data points)"))
     q += containment(run)
     if pr.get("shift") is not None:
         q.append(Quantity("clock_shift", pr["shift"], 0.0, units="t*", relative=False,

@@ -11,8 +11,9 @@ validation of ``jaxmps validate`` (same readings, same report rows, another spac
 | BP4 runup curve, six heights | dx 0.02 | dx 0.04 |
 | BP5 cases A, B, C | dx 0.02, dt 1e-3 | dx 0.04, dt 4e-3 |
 
-Runtime on the 2-core CPU: about 25 min in all (BP4 dx 0.01 non-breaking 8 min, the rest 1-3 min
-each). Writes ``report.md``, ``results.json`` and a figure per run into ``--out`` (default
+Runtime on the 2-core CPU, each run sharing the cores with one to three others (2026-12-25):
+BP4 dx 0.02 6 min, the non-breaking case at dx 0.01 49 min, the curve at dx 0.04 18 min, BP5 at
+dx 0.04 2-5 min each; about 1.5 h in all. Writes ``report.md``, ``results.json`` and a figure per run into ``--out`` (default
 ``benchmarks/results/runup_resolution``); the results cited in ``docs/results/runup.md`` are
 ``benchmarks/results/cited/runup_resolution.json``.
 """
@@ -28,14 +29,6 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__)))) 
 from _util import RESULTS  # noqa: E402
 
 
-def bp5_coarse(case: str, out: str):
-    """BP5 case ``case`` at dx 0.04 m, dt 4e-3 s (the ``ci`` tier's resolution)."""
-    from jaxmps.validation import runup as v
-    from jaxmps.validation.report import Tier
-
-    return v.bp5(case, Tier.FULL, out, 0.04, 4e-3, f"bp5_case{case}_dx0.04")
-
-
 def runs():
     """``{name: measure(out)}`` of every run of the table above."""
     from jaxmps.validation import runup as v
@@ -43,12 +36,12 @@ def runs():
 
     full = Tier.FULL
     out = {
-        "bp4_breaking_dx0.02": lambda o: v.bp4(full, o, 0.30, 0.02, "bp4_breaking_dx0.02"),
-        "bp4_nonbreaking_dx0.01": lambda o: v.bp4(full, o, 0.0185, 0.01, "bp4_nonbreaking_dx0.01"),
-        "bp4_runup_curve_dx0.04": lambda o: v.curve(full, o, 0.04, "bp4_runup_curve_dx0.04"),
+        "bp4_breaking_dx0.02": functools.partial(v.bp4, full, hd=0.30, dx=0.02, name="bp4_breaking_dx0.02"),
+        "bp4_nonbreaking_dx0.01": functools.partial(v.bp4, full, hd=0.0185, dx=0.01, name="bp4_nonbreaking_dx0.01"),
+        "bp4_runup_curve_dx0.04": functools.partial(v.curve, full, dx=0.04, name="bp4_runup_curve_dx0.04"),
     }
-    for c in "ABC":
-        out[f"bp5_case{c}_dx0.04"] = functools.partial(bp5_coarse, c)
+    for c in "ABC":  # the ci tier's resolution
+        out[f"bp5_case{c}_dx0.04"] = functools.partial(v.bp5, c, full, dx=0.04, dt=4e-3, name=f"bp5_case{c}_dx0.04")
     return out
 
 

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmps.cases import boundaries
-from jaxmps.core.config import Lattice, OutOfDomain, Preconditioner, StaticConfig, lattice_reference
+from jaxmps.core.config import Density, Lattice, OutOfDomain, Preconditioner, StaticConfig, lattice_reference
 from jaxmps.core.params import PARAM_SPECS, Params, make_params
 from jaxmps.core.state import Kind, ParticleState, Surface
 from jaxmps.core.validation import ConfigError, Key, check, check_radii
@@ -85,6 +85,11 @@ SOLVER_KEYS: dict[str, Key] = {
                               "and its one-body repulsion), in (1, re_grad]; 0 = re_grad, one kernel "
                               "(Koshizuka et al. 1998). 1.55 leaves the square lattice's rows-sliding "
                               "mode nearly neutral (docs/results/still_water.md)"),
+    "density": Key(None, type="str", choices=tuple(d.value for d in Density), description=
+                   "density measure of a divergence-based source's PND term (ip2, qmps): pnd = the "
+                   "MPS number density n^k (Tanaka & Masunaga), wendland = a Wendland C2 kernel over "
+                   "the same neighbours, which a change of the lattice's shape barely reads as "
+                   "compression (default: the model's; qmps wendland)"),
     "skin": Key(0.45, lo=0.0, hi=2.0, units="l0", description="neighbour-list skin (rebuild when two nearby particles "
                                                               "moved skin relative to each other)"),
     "max_neighbors": Key(0, type="int", lo=0, hi=4096, description="neighbour table width K (0 = auto)"),
@@ -292,11 +297,11 @@ EXPERIMENTS: dict[str, tuple[str, str, dict[str, Any]]] = {
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "study": (
         "the study's settings: model bp (pick ip1 or ip2 with --model), r_e = 2.1 / 2.1 / 3.1 l0, "
-        "Koshizuka's gradient (p_hat_weight=1), no gradient correction, shifting, velocity filter or "
-        "surface check, P_a = 100 Pa",
+        "Koshizuka's gradient (p_hat_weight=1), no gradient or divergence correction, shifting, "
+        "velocity filter or surface check, the PND as density, P_a = 100 Pa",
         dict(model="bp", re_pnd=2.1, re_grad=2.1, re_lap=3.1, re_hat=0.0, grad_correction=0.0,
-             p_hat_weight=1.0, shift=0.0, velocity_filter=0.0, surface_spread=0.0, surface_scan=0.0,
-             p_art=100.0)),
+             div_correction=0.0, density="pnd", p_hat_weight=1.0, shift=0.0, velocity_filter=0.0,
+             surface_spread=0.0, surface_scan=0.0, p_art=100.0)),
     "corrected": (
         "IP1 with the corrected gradient (grad_correction=1), P_a = 10 Pa (p_art) and a 2.5 l0 "
         "gradient radius (re_grad): the setting of the solitary-wave and runup validations "
@@ -393,6 +398,8 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         collision=s["collision"], shifting=bool(values["shift"] > 0.0),
         velocity_filter=bool(values["velocity_filter"] > 0.0),
         grad_correction=bool(values["grad_correction"] > 0.0),
+        div_correction=bool(values["div_correction"] > 0.0),
+        density=Density(s["density"] or model.density),
         cg_tol=s["cg_tol"] or (1e-8 if dtype == jnp.float64 else 1e-5),
         cg_maxiter=s["cg_maxiter"], courant_max=s["courant_max"],
         preconditioner=Preconditioner(s["preconditioner"]), **coarse_level_settings(geo, l0, s),
@@ -400,6 +407,12 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
         out_of_domain=OutOfDomain(s["out_of_domain"]), motions=geo.motions,
         table_rows=table_rows(geo.kind), lattice=Lattice(geo.lattice), dim=dim)
 
+    if not model.divergence_source and (values["div_correction"] > 0 or s["density"] == "wendland"):
+        what = (f"div_correction={values['div_correction']:g}" if values["div_correction"] > 0
+                else "density=wendland")
+        raise ConfigError(f"{what} acts on a divergence-based source, and model {model.name!r} "
+                          "has none (its source is the PND's): use model=ip2 or qmps, or leave "
+                          "it out")
     if values["surface_scan"] > 0 and values["surface_spread"] <= 0:
         raise ConfigError(f"surface_scan={values['surface_scan']:g} scans the flags that the "
                           "centroid check keeps, and that check is off (surface_spread=0): set "

@@ -33,6 +33,21 @@ class Preconditioner(enum.StrEnum):
     ADDITIVE = "additive"
 
 
+class Density(enum.StrEnum):
+    """The density measure of the PND term of a divergence-based source (IP2's gamma term).
+
+    ``PND``: the MPS number density n^k, sum_j (r_e / r - 1) within re_pnd (Tanaka & Masunaga
+    2010). ``WENDLAND``: sum_j W(r / r_e) of the Wendland C2 kernel W(q) = (1 - q)^4 (1 + 4 q)
+    over the same neighbours (within re_pnd), at the predicted positions r*. Under a change of the
+    lattice's shape that keeps its area (a column narrowing as a wave crest rises through it:
+    x / s, z s) the PND reads a compression that is not there, 1.45 / 7.5 % at s = 1.1 / 1.25,
+    and the PND term dilates the fluid to undo it; the Wendland sum reads 0.02 / 1.8 %, while it
+    reads a true 5 % dilation as -8.9 % (the PND: -6.8 %; docs/results/quiet_model.md)."""
+
+    PND = "pnd"
+    WENDLAND = "wendland"
+
+
 class Lattice(enum.StrEnum):
     """Initial particle lattice, from which the reference values n0 and lambda come."""
 
@@ -69,6 +84,12 @@ def lattice_offsets(re_over_l0: float, dim: int = 2, lattice: str = "square") ->
     return p[(r > 1e-12) & (r < re_over_l0)]
 
 
+def wendland(q):
+    """The Wendland C2 kernel (1 - q)^4 (1 + 4 q) of q = r / r_e in [0, 1] (unnormalised: only
+    ratios to its lattice sum are used); NumPy or JAX arrays."""
+    return (1.0 - q) ** 4 * (1.0 + 4.0 * q)
+
+
 def lattice_reference(re_over_l0: float, dim: int = 2, lattice: str = "square") -> dict[str, float]:
     """Reference PND n0, Laplacian lambda/l0^2 and neighbour count N0 on the initial lattice.
 
@@ -81,7 +102,8 @@ def lattice_reference(re_over_l0: float, dim: int = 2, lattice: str = "square") 
     """
     r = np.sqrt(np.sum(lattice_offsets(re_over_l0, dim, lattice) ** 2, axis=1))
     w = re_over_l0 / r - 1.0
-    return {"n0": float(w.sum()), "lam": float((r**2 * w).sum() / w.sum()), "N0": float(r.size)}
+    return {"n0": float(w.sum()), "lam": float((r**2 * w).sum() / w.sum()), "N0": float(r.size),
+            "n0_wendland": float(wendland(r / re_over_l0).sum())}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,6 +143,10 @@ class StaticConfig:
         (``square``, or ``hex`` in 2D, :func:`lattice_offsets`); the case builder sets it.
       grad_correction: compile the corrective-matrix pressure gradient in (blend
         ``Params.grad_correction``); the case builder sets it when ``grad_correction > 0``.
+      div_correction: compile the corrective-matrix divergence of a divergence-based source in
+        (blend ``Params.div_correction``); the case builder sets it when ``div_correction > 0``.
+      density: the density measure of the PND term of a divergence-based source
+        (:class:`Density`); ``WENDLAND`` adds a kernel sum per step on the near table.
       cg_tol: relative residual |b - Ax| / |b| at which CG stops.
       cg_maxiter: iteration limit; stopping above ``cg_tol`` sets a status bit.
       courant_max: Courant number max|u| dt / l0 above which the run stops.
@@ -172,6 +198,8 @@ class StaticConfig:
     shifting: bool = False
     velocity_filter: bool = False
     grad_correction: bool = False
+    div_correction: bool = False
+    density: Density = Density.PND
     cg_tol: float = 1e-8
     cg_maxiter: int = 1000
     courant_max: float = 1.0
@@ -283,6 +311,11 @@ class StaticConfig:
     def n0_hat(self) -> float:
         """Lattice number density at :attr:`hat_kernel` (re_grad's without one)."""
         return lattice_reference(self.hat_kernel or self.re_grad, self.dim, self.lattice)["n0"]
+
+    @property
+    def n0_density(self) -> float:
+        """Lattice sum of the Wendland kernel at re_pnd (the :attr:`Density.WENDLAND` reference)."""
+        return self.reference("pnd")["n0_wendland"]
 
     @property
     def n0_lap(self) -> float:

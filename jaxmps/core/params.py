@@ -51,6 +51,10 @@ PARAM_SPECS: dict[str, Key] = {
     "grad_correction": Key(0.0, lo=0.0, hi=1.0, units="-", description=
         "blend kappa of the corrective-matrix pressure gradient C_i^-1 <grad p>_i, C_i = d/n0 sum w r r^T / r^2 "
         "(exact for linear p on any neighbourhood, e.g. the truncated one at the free surface; 0 = off, the study)"),
+    "div_correction": Key(0.0, lo=0.0, hi=1.0, units="-", description=
+        "blend of the corrective-matrix velocity divergence tr(C_i^-1 <grad u>_i) in a divergence-based source "
+        "(IP2, qmps): exact for linear velocity fields on any neighbourhood, a squeezed lattice under a wave crest "
+        "included (0 = off, the study)"),
     "p_art": Key(100.0, lo=0.0, hi=100000.0, units="Pa", description="IP1 artificial pressure"),
     "p_art_cutoff": Key(0.7, lo=0.0, hi=1.0, units="-", description=
         "IP1 artificial pressure off where n < p_art_cutoff n0"),
@@ -99,6 +103,7 @@ class Params:
     restitution: jax.Array
     p_hat_weight: jax.Array
     grad_correction: jax.Array
+    div_correction: jax.Array
     a0: jax.Array
     a1: jax.Array
     a2: jax.Array

@@ -117,7 +117,9 @@ def check(overrides: dict[str, Any], keys: dict[str, Key], what: str) -> dict[st
 COMPILED_PHASES = (("shifting", "shift", "particle shifting", "shift=0.2"),
                    ("velocity_filter", "velocity_filter", "the velocity filter", "velocity_filter=0.05"),
                    ("grad_correction", "grad_correction", "the corrected gradient",
-                    "grad_correction=1"))
+                    "grad_correction=1"),
+                   ("div_correction", "div_correction", "the corrected divergence",
+                    "div_correction=1"))
 
 
 def check_radii(re_pnd: float, re_grad: float, re_lap: float, re_hat: float = 0.0) -> None:

@@ -20,7 +20,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from jaxmps.core.config import StaticConfig
+from jaxmps.core.config import Density, StaticConfig
 from jaxmps.core.params import Params
 from jaxmps.core.strategy import Strategy
 from jaxmps.numerics import operators as ops
@@ -44,6 +44,8 @@ class StepContext:
       n_star: (N,) PND at r*.
       velocity_star: (N, dim) m/s, u* after the explicit step.
       member: (N,) bool, particles that take part in the PPE (fluid, wall, structure).
+      density: (N,) the Wendland density at r* (:func:`jaxmps.numerics.operators.wendland_density`
+        at re_lap, all kinds) when the case measures density with ``Density.WENDLAND``, else None.
     """
 
     cfg: StaticConfig
@@ -57,6 +59,7 @@ class StepContext:
     n_star: jax.Array
     velocity_star: jax.Array
     member: jax.Array
+    density: jax.Array | None = None
 
 
 class PressureModel(Strategy):
@@ -68,6 +71,11 @@ class PressureModel(Strategy):
     #: defaults that differ in 3D (over ``defaults``; a user's value still wins)
     defaults_3d: dict[str, float] = {}
     clamp_negative: bool = True
+    #: whether the source reads the velocity divergence and a density (IP2's family): only then
+    #: do ``div_correction`` and the ``density`` measure act
+    divergence_source: bool = False
+    #: the density measure of the source's PND term (``StaticConfig.density`` unless set)
+    density: Density = Density.PND
 
     def free_surface(self, ctx: StepContext) -> jax.Array:
         """(N,) bool Dirichlet rows: the model's :meth:`surface` test, then, where
@@ -271,6 +279,7 @@ class IP2(PressureModel):
     # Courant error at the impact (t ~ 0.25 s, a fluid particle driven into the floor) in 4 of 5
     # runs with dt = 4.9e-4 .. 5.1e-4 s or another preconditioner; at 0.7 l0, 5 of 5 ran to 0.6 s
     defaults = {"beta": 0.8, "collision_ratio": 0.7, "alpha": 0.0}
+    divergence_source = True
     #: a flat 3D surface row beside a side wall has N/N0 = 0.78 (the wall counts), the row under
     #: a free surface 0.97: beta = 0.8, the 2D value, left most of that row unflagged in a slab
     #: two particles thick (6 of 54 flagged); 0.85 keeps 0.07 and 0.12 of margin
@@ -281,10 +290,21 @@ class IP2(PressureModel):
         return ctx.member & (count < ctx.prm.beta * ctx.cfg.N0)
 
     def source(self, ctx: StepContext) -> jax.Array:
-        prm, n0 = ctx.prm, ctx.cfg.n0_pnd
-        div = ops.divergence(ctx.pairs, ctx.w_grad, ctx.velocity_star, ctx.cfg.n0_grad,
-                             ctx.cfg.dim)
-        return -prm.df_weight * div / prm.dt + prm.gamma * (ctx.pnd - n0) / (n0 * prm.dt**2)
+        """The mixed source; with ``div_correction`` the divergence is the corrected one
+        (:func:`jaxmps.numerics.operators.corrected_divergence`), with ``Density.WENDLAND`` the
+        PND term reads the Wendland density at r* instead of n^k."""
+        prm, cfg = ctx.prm, ctx.cfg
+        if cfg.div_correction:
+            div = ops.corrected_divergence(_corrective_matrix(ctx), ctx.pairs, ctx.w_grad,
+                                           ctx.velocity_star, cfg.n0_grad, prm.div_correction,
+                                           cfg.dim)
+        else:
+            div = ops.divergence(ctx.pairs, ctx.w_grad, ctx.velocity_star, cfg.n0_grad, cfg.dim)
+        if ctx.density is None:
+            dens, d0 = ctx.pnd, cfg.n0_pnd
+        else:
+            dens, d0 = ctx.density, cfg.n0_density
+        return -prm.df_weight * div / prm.dt + prm.gamma * (dens - d0) / (d0 * prm.dt**2)
 
     def diag_scale(self, ctx: StepContext):
         return ctx.prm.c
@@ -305,21 +325,31 @@ class QMPS(IP2):
       :mod:`jaxmps.numerics.filtering`): removes particle-scale velocity noise, zero on linear
       fields, momentum-conserving;
     - the neighbour-centroid check and cone scan of the surface flag (``surface_spread`` = 0.2,
-      ``surface_scan`` = 2.0; :func:`centroid_check`): no interior particle becomes a p = 0 hole.
+      ``surface_scan`` = 2.0; :func:`centroid_check`): no interior particle becomes a p = 0 hole;
+    - a source that conserves volume when the lattice changes shape: the corrected divergence
+      (``div_correction`` = 1) and the Wendland density in the gamma term
+      (:attr:`Density.WENDLAND`). A quiet flow deforms its lattice with the fluid (under a
+      solitary-wave crest the columns narrow by h / (h + H) and stretch by as much), and there
+      the plain divergence and the PND both read a compression that is not there; the pressure
+      solve then dilates the crest, and the wave ran 13 % fast and 14 % low at dx 0.02
+      (``docs/results/quiet_model.md``).
 
     Particle shifting stays off (it took 5-10 % off a standing wave over three periods) and
     collisions act from IP2's 0.7 l0 (from 0.95 l0 they quieted the tank but took 19 % off a
     0.02 m solitary wave: the lattice under a crest is squeezed horizontally by H / (h + H)).
-    Every coefficient is a traced ``Params`` leaf, differentiable and vmappable; each stabiliser
-    is switched off by its study value (``grad_correction=0``, ``p_hat_weight=1``,
-    ``velocity_filter=0``, ``surface_spread=0``).
+    Every coefficient is a traced ``Params`` leaf, differentiable and vmappable (the density
+    measure is a static choice of the case); each stabiliser is switched off by its study value
+    (``grad_correction=0``, ``div_correction=0``, ``p_hat_weight=1``, ``velocity_filter=0``,
+    ``surface_spread=0``, ``density=pnd``).
     """
 
     name = "qmps"
-    description = ("quiet MPS (default): IP2 source, corrected gradient, theta = 0.5, consistent "
-                   "velocity filter, centroid-checked surface")
-    defaults = {**IP2.defaults, "grad_correction": 1.0, "p_hat_weight": 0.5,
+    description = ("quiet MPS (default): IP2 source with the corrected divergence and a Wendland "
+                   "density, corrected gradient, theta = 0.5, consistent velocity filter, "
+                   "centroid-checked surface")
+    defaults = {**IP2.defaults, "grad_correction": 1.0, "div_correction": 1.0, "p_hat_weight": 0.5,
                 "velocity_filter": 0.2, "surface_spread": 0.2, "surface_scan": 2.0}
+    density = Density.WENDLAND
     #: the centroid check keeps interior dips off the surface, so the 3D count test can sit
     #: higher than IP2's: in a slab two particles thick 50 / 42 / 20 of the 2D run's 54 / 56 / 40
     #: surface particles flagged at 0.05 / 0.1 / 0.15 s (IP2's 0.85: 48 / 36 / 8)

@@ -22,6 +22,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from jaxmps.core.config import wendland
 from jaxmps.core.state import NeighborList
 
 
@@ -143,6 +144,15 @@ def number_density(w: jax.Array, n: int | None = None) -> jax.Array:
     return to_slots(jnp.sum(w, axis=1), n)
 
 
+def wendland_density(pairs: Pairs, re: float) -> jax.Array:
+    """(N,) sum_j W(r_ij / re) of the Wendland C2 kernel (:func:`jaxmps.core.config.wendland`)
+    over every active neighbour within ``re`` (m); divided by its lattice sum
+    (``StaticConfig.n0_density``) it is 1 on the initial lattice, and unlike the number density
+    it barely reads a change of the lattice's shape as a change of volume."""
+    q = jnp.where(pairs.valid & (pairs.r < re), pairs.r / re, 1.0)
+    return to_slots(jnp.sum(wendland(q), axis=1), pairs.n)
+
+
 def neighbour_count(w: jax.Array, n: int | None = None) -> jax.Array:
     """(N,) number of neighbours with nonzero weight (the IP2 surface test uses it); ``n`` as
     in :func:`number_density`."""
@@ -244,6 +254,18 @@ def divergence(pairs: Pairs, w: jax.Array, u: jax.Array, n0: float, dim: int = 2
     du_r = sum((gather(u[:, c], pairs.idx, masked=True) - u_i[:, c:c + 1]) * d  # d = 0 in padding
                for c, d in enumerate(pairs.rc))
     return to_slots((dim / n0) * jnp.sum(du_r * w / pairs.r**2, axis=1), pairs.n)
+
+
+def corrected_divergence(C: jax.Array, pairs: Pairs, w: jax.Array, u: jax.Array, n0: float,
+                         strength=1.0, dim: int = 2) -> jax.Array:
+    """(N,) the divergence blended towards tr(C_i^-1 <grad u>_i): the trace of the corrected
+    gradient (:func:`corrected`) of each component of the (N, dim) field ``u``, exact for linear
+    fields on any neighbourhood. :func:`divergence` is the trace of C_i <grad u>_i: on a lattice
+    squeezed along x and stretched along z (C = diag(1.36, 0.79) at s = 1.25, re 2.1) it weighs
+    du/dx 1.7 times du/dz, and a zero of it is a dilation. ``strength`` 0 is :func:`divergence`."""
+    plain = divergence(pairs, w, u, n0, dim)
+    full = sum(corrected(C, gradient(pairs, w, u[:, c], n0, dim=dim), 1.0)[:, c] for c in range(dim))
+    return plain + strength * (full - plain)
 
 
 def neighbour_min(w: jax.Array, idx: jax.Array, phi: jax.Array) -> jax.Array:

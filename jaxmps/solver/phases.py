@@ -20,7 +20,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from jaxmps.core.config import OutOfDomain, StaticConfig
+from jaxmps.core.config import Density, OutOfDomain, StaticConfig
 from jaxmps.core.params import Params
 from jaxmps.core.state import Kind, ParticleState, Status, Surface, set_status
 from jaxmps.models import StepContext
@@ -197,16 +197,19 @@ def collisions(state: ParticleState, sc: Scratch, cfg: StaticConfig, prm: Params
 
 
 def number_density(state: ParticleState, sc: Scratch, cfg: StaticConfig, prm: Params) -> Scratch:
-    """PND n* and the kernel weights at r*, gathered into the pressure model's StepContext."""
+    """PND n* and the kernel weights at r* (and the Wendland density at r* under
+    ``Density.WENDLAND``), gathered into the pressure model's StepContext."""
     with jax.named_scope("number_density"):
         w_pnd = ops.weight(sc.near, cfg.re_pnd * cfg.l0)
         n_star = ops.number_density(w_pnd, state.capacity)
         member_near = member_mask(sc, cfg, sc.near_nbr, sc.near)
         w_grad = ops.weight(sc.near, cfg.re_grad * cfg.l0, member_near)
         w_lap = ops.weight(sc.pairs, cfg.re_lap * cfg.l0, member_mask(sc, cfg, sc.nbr, sc.pairs))
+        density = (ops.wendland_density(sc.near, cfg.re_pnd * cfg.l0)
+                   if cfg.density == Density.WENDLAND else None)
     ctx = StepContext(cfg=cfg, prm=prm, pnd=state.pnd, pnd_prev=state.pnd_prev, pairs=sc.near,
                       w_pnd=w_pnd, w_grad=w_grad, w_lap=w_lap, n_star=n_star,
-                      velocity_star=sc.u, member=sc.member)
+                      velocity_star=sc.u, member=sc.member, density=density)
     return sc.replace(ctx=ctx, member_near=member_near)
 
 

@@ -23,14 +23,20 @@ FRONT_DX = {Tier.CI: 0.04, Tier.FULL: 0.01}
 KOSHIZUKA = "Koshizuka & Oka (1996), MPS surge front (digitised by PySPH)"
 
 
+#: the surge front of Koshizuka & Oka's (1996) MPS calculation, and Martin & Moyce's (1952)
+#: measured one for the same column shape (n^2 = 2): bundled data sets
+KOSHIZUKA_OKA, MARTIN_MOYCE = "koshizuka_oka_1996_surge_mps", "martin_moyce_1952_surge_n2_2"
+
+
 def front_time_errors(t, front, L: float, tank_width: float, dx: float,
-                      reached_only: bool = False) -> np.ndarray:
+                      reached_only: bool = False, reference: str = KOSHIZUKA_OKA) -> np.ndarray:
     """Relative errors |T - T_ref| / T_ref of the times at which the surge front (``front``, m,
-    at times ``t``, s) passes each reference Z = z/L of Koshizuka & Oka (1996), T = t sqrt(2g/L),
-    on the front's monotone envelope, for 1.1 < Z < (tank_width - 1.5 dx) / L. ``reached_only``
-    drops the reference points beyond the farthest front (a run that stopped early)."""
+    at times ``t``, s) passes each Z = z/L of the ``reference`` data set (Koshizuka & Oka 1996 by
+    default, or :data:`MARTIN_MOYCE`), T = t sqrt(2g/L), on the front's monotone envelope, for
+    1.1 < Z < (tank_width - 1.5 dx) / L. ``reached_only`` drops the reference points beyond the
+    farthest front (a run that stopped early)."""
     T, Z = t * math.sqrt(2 * G / L), np.maximum.accumulate(np.asarray(front) / L)
-    _, ref = data.load("koshizuka_oka_1996_surge_mps")
+    _, ref = data.load(reference)
     use = (ref[:, 1] > 1.1) & (ref[:, 1] < (tank_width - 1.5 * dx) / L)
     if reached_only:
         use &= ref[:, 1] <= Z.max()

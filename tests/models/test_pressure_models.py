@@ -7,6 +7,7 @@ import pytest
 
 import jaxmps
 from jaxmps import solver
+from jaxmps.core.config import Density
 from jaxmps.models.pressure import MODELS, StepContext, ip1_rescale
 from jaxmps.numerics import operators as ops
 from jaxmps.numerics import ppe
@@ -43,6 +44,7 @@ def test_qmps_is_the_default_and_the_study_preset_gives_the_study_back():
     model named with it keeps the study's settings (the fingerprint records those runs)."""
     case = jaxmps.make_case("dam_break", dx=0.04)
     assert case.cfg.model.name == "qmps" and case.cfg.velocity_filter and case.cfg.grad_correction
+    assert case.cfg.div_correction and case.cfg.density == Density.WENDLAND
     prm = {k: float(getattr(case.params, k)) for k in jaxmps.models.QMPS.defaults}
     assert prm == jaxmps.models.QMPS.defaults
     assert prm["velocity_filter"] > 0 and prm["p_hat_weight"] == 0.5
@@ -51,11 +53,26 @@ def test_qmps_is_the_default_and_the_study_preset_gives_the_study_back():
     assert study.cfg == bp.cfg
     assert study.params.to_dict() == bp.params.to_dict()
     assert not bp.cfg.shifting and not bp.cfg.grad_correction and not bp.cfg.velocity_filter
+    assert not bp.cfg.div_correction and bp.cfg.density == Density.PND
     ip2 = jaxmps.make_case("plane_beach", dx=0.04, preset="study", model="ip2")
     assert ip2.cfg.model.name == "ip2" and ip2.cfg.re_grad == 2.1 and not ip2.cfg.grad_correction
+    assert not ip2.cfg.div_correction and ip2.cfg.density == Density.PND
     # a qmps coefficient can still be set back by name
     off = jaxmps.make_case("dam_break", dx=0.04, velocity_filter=0.0, grad_correction=0.0)
     assert off.cfg.model.name == "qmps" and not off.cfg.velocity_filter and not off.cfg.grad_correction
+
+
+def test_divergence_source_options_are_refused_where_they_would_do_nothing():
+    """The corrected divergence and the Wendland density act on a divergence-based source: on BP
+    or IP1 they are a ConfigError naming the models that have one, and a div_correction leaf on a
+    case built without the phase is refused before it runs."""
+    for keys in ({"density": "wendland"}, {"div_correction": 1.0}):
+        with pytest.raises(jaxmps.ConfigError, match="ip2 or qmps"):
+            jaxmps.make_case("hydrostatic", dx=0.04, model="ip1", **keys)
+    ip2 = jaxmps.make_case("hydrostatic", dx=0.04, model="ip2", density="wendland")
+    assert ip2.cfg.density == Density.WENDLAND and not ip2.cfg.div_correction
+    with pytest.raises(jaxmps.ConfigError, match="div_correction=1"):
+        jaxmps.simulate(ip2, t_end=0.001, params=ip2.params.replace(div_correction=1.0))
 
 
 def test_ip1_with_unit_coefficients_is_bp(hydro_case):

@@ -10,13 +10,16 @@ from jaxmps.numerics import neighbors, ppe
 from jaxmps.numerics import operators as ops
 
 
-def lattice(m: int, dim: int, l0: float, offset, **cfg_keys):
+def lattice(m: int, dim: int, l0: float, offset, scale=None, **cfg_keys):
     """An m^dim lattice of spacing ``l0`` (m) shifted by ``offset`` (m; nothing may depend on the
-    origin), its neighbour table and pairs. Returns (cfg, positions, pairs, node indices (n, dim))."""
+    origin), its spacing along each axis multiplied by ``scale`` (dim,) (default 1: the lattice
+    the reference values come from), its neighbour table and pairs. Returns (cfg, positions,
+    pairs, node indices (n, dim))."""
     ijk = np.stack(np.meshgrid(*[np.arange(m)] * dim, indexing="ij"), -1).reshape(-1, dim)
-    x = ijk * l0 + np.asarray(offset)
+    scale = np.ones(dim) if scale is None else np.asarray(scale, float)
+    x = ijk * l0 * scale + np.asarray(offset)
     cfg = StaticConfig(l0=l0, capacity=len(x), domain_lo=(-0.1,) * dim,
-                       domain_hi=(m * l0 + 0.1,) * dim, dim=dim, **cfg_keys)
+                       domain_hi=(m * l0 * scale.max() + 0.1,) * dim, dim=dim, **cfg_keys)
     pos = jnp.asarray(x)
     active = jnp.ones(len(x), bool)
     nbr, status = neighbors.build(pos, active, cfg, jnp.int32(0))

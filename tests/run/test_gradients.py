@@ -45,7 +45,7 @@ def tank(request):
 
 
 COEFFS = {"ip1": ("a0", "a1", "a2", "nu", "p_art"), "ip2": ("gamma", "c", "nu", "grad_correction"),
-          "qmps": ("gamma", "c", "p_hat_weight", "velocity_filter", "grad_correction")}
+          "qmps": ("gamma", "c", "p_hat_weight", "velocity_filter", "grad_correction", "div_correction")}
 #: FD step relative to the value: nu changes the loss by only ~3e-11 over a 1e-5 step (below
 #: the CG noise of the loss), and the loss is linear in nu far beyond 1e-2 steps.
 REL = {"nu": 1e-2}

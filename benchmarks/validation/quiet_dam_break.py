@@ -8,8 +8,9 @@ single realisations: a chaotic flow's roughness differs from run to run). Per ru
 - roughness: the standard deviation of the wall pressure minus its 0.05 s moving average over
   0.5-1.0 s (Pa; :func:`jaxmps.analysis.signals.roughness`), and its ratio to BP's mean roughness
   over the same time steps (BP is always run: the ratio's denominator);
-- the surge front against Koshizuka & Oka (1996): the mean relative error of the time at which the
-  front passes each reference Z = z/L (its monotone envelope), up to 1.5 dx before the far wall;
+- the surge front against Koshizuka & Oka's MPS calculation (1996) and Martin & Moyce's experiment
+  (1952, the same n^2 = 2 column): the mean relative error of the time at which the front passes
+  each reference Z = z/L (its monotone envelope), up to 1.5 dx before the far wall;
 - the largest Courant number after the impact (t > 0.3 s), CG iterations per step and ms per step
   (the run's wall time over its steps; compilation excluded by a warm-up step).
 
@@ -35,7 +36,7 @@ import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
 from jaxmps.analysis import signals  # noqa: E402
-from jaxmps.validation.flows import front_time_errors  # noqa: E402
+from jaxmps.validation.flows import MARTIN_MOYCE, front_time_errors  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # benchmarks/: _util
 from _util import RESULTS, commit, parse_variant, write_json  # noqa: E402
@@ -68,7 +69,10 @@ def measure(spec: str, dx: float, dt_factor: float, dt: float | None) -> dict:
            if np.any(td > 0.3) else None,
            "front_time_mean_error": float(np.mean(front_time_errors(
                tf, f, case.settings["column_width"], case.settings["tank_width"], dx,
-               reached_only=True))) if len(tf) else None}
+               reached_only=True))) if len(tf) else None,
+           "front_time_mean_error_experiment": float(np.mean(front_time_errors(
+               tf, f, case.settings["column_width"], case.settings["tank_width"], dx,
+               reached_only=True, reference=MARTIN_MOYCE))) if len(tf) else None}
     if failed is None:
         out["roughness_pa"] = signals.roughness(t, p, *WINDOW)
         out["plateau_mean_pa"] = float(p[(t >= WINDOW[0]) & (t <= WINDOW[1])].mean())
@@ -91,17 +95,19 @@ def main(argv=None) -> None:
             r = measure(spec, args.dx, fac, args.dt)
             runs.append(r)
             print(f"{spec} dt x{fac:g}: roughness {r.get('roughness_pa', float('nan')):.1f} Pa, front error "
-                  f"{r['front_time_mean_error']:.3f}, Courant max {r['courant_max_after_impact']}, "
+                  f"{r['front_time_mean_error']:.3f} (experiment {r['front_time_mean_error_experiment']:.3f}), Courant max {r['courant_max_after_impact']}, "
                   f"{r['ms_per_step']:.1f} ms/step{'  FAILED: ' + r['failed'] if r['failed'] else ''}",
                   flush=True)
     bp = [r["roughness_pa"] for r in runs if r["model"] == "bp" and "roughness_pa" in r]
     ref = float(np.mean(bp)) if bp else float("nan")
-    print("| variant | dt (s) | roughness (Pa) | / BP | front error | max Courant t > 0.3 s | ms/step |")
+    print("| variant | dt (s) | roughness (Pa) | / BP | front error K&O / Martin & Moyce "
+          "| max Courant t > 0.3 s | ms/step |")
     print("|---|---|---|---|---|---|---|")
     for r in runs:
         r["roughness_over_bp"] = r.get("roughness_pa", float("nan")) / ref
         print(f"| {r['variant']} | {r['dt']:.4g} | {r.get('roughness_pa', float('nan')):.1f} | "
-              f"{r['roughness_over_bp']:.3f} | {r['front_time_mean_error']:.3f} | "
+              f"{r['roughness_over_bp']:.3f} | {r['front_time_mean_error']:.3f} / "
+              f"{r['front_time_mean_error_experiment']:.3f} | "
               f"{r['courant_max_after_impact']} | {r['ms_per_step']:.1f} |")
     write_json(os.path.join(RESULTS, f"quiet_dam_break_{args.tag}.json"),
                {"commit": commit(), "dx": args.dx, "bp_roughness_mean_pa": ref, "runs": runs})

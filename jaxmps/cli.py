@@ -227,6 +227,8 @@ def _cmd_run(args) -> int:
     counts = case.kind_counts()
     model = case.cfg.model
     settings = " ".join(f"{k}={case.settings[k]:g}" for k in model.defaults)
+    if model.divergence_source:
+        settings += f" density={case.cfg.density}"
     sys.stderr.write(f"jaxmps: {case.name} model={model.name} ({settings}) dx={case.cfg.l0:g} m "
                      f"dt={case.dt:g} s particles={sum(counts.values())} {counts}\n")
     if args.realisations > 1:

@@ -432,7 +432,7 @@ def make_case(name: str, dtype=None, preset: str | None = None, **overrides) -> 
     settings = {**{k: v for k, v in s.items() if k not in PARAM_KEYS}, **values,
                 "clamp_negative": cfg.clamp_negative, "cg_tol": cfg.cg_tol,
                 "max_neighbors": cfg.max_neighbors, "cell_capacity": cfg.cell_capacity,
-                "ppe_pack": cfg.ppe_pack,
+                "ppe_pack": cfg.ppe_pack, "density": cfg.density.value,
                 **geo.info}
     return Case(name=name, cfg=cfg, params=params, state=state, probes=geo.probes,
                 settings=settings, t_end=spec.t_end, overrides=dict(overrides))

@@ -294,7 +294,11 @@ def resume(path: str, *, progress: bool = False, keep_frames: bool = False,
     try:
         info = json.loads(ck["attrs"]["resume"])
         dtype = jnp.dtype(info["dtype"])
-        case = make_case(info["case"], dtype=dtype, **info["overrides"])
+        overrides = dict(info["overrides"])
+        if "div_correction" not in info["params"]:
+            # written before the density measure was a choice: it used the PND, and keeps it
+            overrides.setdefault("density", "pnd")
+        case = make_case(info["case"], dtype=dtype, **overrides)
         params = make_params(dtype=dtype, **info["params"])
     except (KeyError, ValueError, TypeError) as e:
         raise RunFileError(f"{path!r} does not describe a resumable run ({e})") from None

@@ -86,6 +86,26 @@ def test_resume_of_a_file_without_near_counts(killed_run, uninterrupted, tmp_pat
                                np.asarray(uninterrupted.state.position), rtol=0, atol=1e-6)
 
 
+def test_resume_keeps_the_density_measure_a_file_was_written_with(killed_run, tmp_path):
+    """The run file names its density measure; one written before that was a choice (no
+    div_correction among its parameters) used the PND and resumes with it, not with qmps's
+    Wendland density of today."""
+    assert jaxmps.io.load(killed_run).settings["density"] == "wendland"
+
+    def older(path):
+        import json
+        with h5py.File(path, "a", libver="latest") as f:
+            info = json.loads(f.attrs["resume"])
+            del info["params"]["div_correction"]
+            f.attrs["resume"] = json.dumps(info)
+        return path
+
+    old = older(_edited_copy(killed_run, str(tmp_path / "pnd.h5"), lambda g: None))
+    jaxmps.resume(old)
+    run = jaxmps.io.load(old)
+    assert run.summary["complete"] is True and run.settings["density"] == "pnd"
+
+
 def test_resume_refuses_a_file_of_another_slot_order(killed_run, tmp_path):
     """A run file whose slots hold other kinds than the case builds now (an older jaxmps kept
     dummies among the walls) is refused with the cause, not resumed with mixed-up particles."""

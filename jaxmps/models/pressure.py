@@ -45,7 +45,7 @@ class StepContext:
       velocity_star: (N, dim) m/s, u* after the explicit step.
       member: (N,) bool, particles that take part in the PPE (fluid, wall, structure).
       density: (N,) the Wendland density at r* (:func:`jaxmps.numerics.operators.wendland_density`
-        at re_lap, all kinds) when the case measures density with ``Density.WENDLAND``, else None.
+        at re_pnd, all kinds) when the case measures density with ``Density.WENDLAND``, else None.
     """
 
     cfg: StaticConfig

@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 
 import jaxmps  # noqa: E402
 from jaxmps.analysis import signals  # noqa: E402
-from jaxmps.validation.flows import MARTIN_MOYCE, front_time_errors  # noqa: E402
+from jaxmps.validation.flows import KOSHIZUKA_OKA, MARTIN_MOYCE, front_time_errors  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # benchmarks/: _util
 from _util import RESULTS, commit, parse_variant, write_json  # noqa: E402
@@ -67,12 +67,11 @@ def measure(spec: str, dx: float, dt_factor: float, dt: float | None) -> dict:
            "cg_iterations_mean": float(np.mean(diag["cg_iterations"])),
            "courant_max_after_impact": float(np.max(courant[td > 0.3]))
            if np.any(td > 0.3) else None,
-           "front_time_mean_error": float(np.mean(front_time_errors(
+           **{key: float(np.mean(front_time_errors(
                tf, f, case.settings["column_width"], case.settings["tank_width"], dx,
-               reached_only=True))) if len(tf) else None,
-           "front_time_mean_error_experiment": float(np.mean(front_time_errors(
-               tf, f, case.settings["column_width"], case.settings["tank_width"], dx,
-               reached_only=True, reference=MARTIN_MOYCE))) if len(tf) else None}
+               reached_only=True, reference=ref))) if len(tf) else None
+              for key, ref in (("front_time_mean_error", KOSHIZUKA_OKA),
+                               ("front_time_mean_error_experiment", MARTIN_MOYCE))}}
     if failed is None:
         out["roughness_pa"] = signals.roughness(t, p, *WINDOW)
         out["plateau_mean_pa"] = float(p[(t >= WINDOW[0]) & (t <= WINDOW[1])].mean())
@@ -95,7 +94,8 @@ def main(argv=None) -> None:
             r = measure(spec, args.dx, fac, args.dt)
             runs.append(r)
             print(f"{spec} dt x{fac:g}: roughness {r.get('roughness_pa', float('nan')):.1f} Pa, front error "
-                  f"{r['front_time_mean_error']:.3f} (experiment {r['front_time_mean_error_experiment']:.3f}), Courant max {r['courant_max_after_impact']}, "
+                  f"{r['front_time_mean_error']:.3f} (experiment "
+                  f"{r['front_time_mean_error_experiment']:.3f}), Courant max {r['courant_max_after_impact']}, "
                   f"{r['ms_per_step']:.1f} ms/step{'  FAILED: ' + r['failed'] if r['failed'] else ''}",
                   flush=True)
     bp = [r["roughness_pa"] for r in runs if r["model"] == "bp" and "roughness_pa" in r]

@@ -53,7 +53,7 @@ def measure_front(tier: Tier, out: str) -> Result:
     L = case.settings["column_width"]
     t, f = (np.asarray(a, float) for a in run.probes["front"])
     T, Z = t * math.sqrt(2 * G / L), np.maximum.accumulate(f / L)
-    _, ref = data.load("koshizuka_oka_1996_surge_mps")
+    _, ref = data.load(KOSHIZUKA_OKA)
     rel = front_time_errors(t, f, L, case.settings["tank_width"], dx)
     q = [Quantity("front_time_mean_error", float(rel.mean()), 0.0, relative=False, target=0.08,
                   tolerance=0.03, source=KOSHIZUKA),

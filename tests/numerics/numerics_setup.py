@@ -27,6 +27,16 @@ def lattice(m: int, dim: int, l0: float, offset, scale=None, **cfg_keys):
     return cfg, pos, ops.make_pairs(pos, nbr, active), ijk
 
 
+def assembled(system: ppe.PPESystem) -> np.ndarray:
+    """The dense matrix of ``system`` (:func:`ppe.dense_matrix`), checked first against the
+    matrix-free product on a random vector (1e-12 of the largest entry)."""
+    a = ppe.dense_matrix(system)
+    v = np.random.default_rng(1).standard_normal(a.shape[0])
+    np.testing.assert_allclose(np.asarray(system.matvec(jnp.asarray(v))), a @ v, rtol=1e-12,
+                               atol=1e-12 * np.abs(a).max())
+    return a
+
+
 def initial_ppe(case) -> tuple[ppe.PPESystem, jnp.ndarray]:
     """The PPE of ``case`` at its initial state, and its (N,) inner mask: the step's members and
     surface rows, with a source that has structure (1 + 0.1 z / m at the inner rows, compressing

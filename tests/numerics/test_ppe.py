@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from numerics_setup import initial_ppe
+from numerics_setup import assembled, initial_ppe
 
 from jaxmps import solver
 from jaxmps.core.state import Kind
@@ -27,10 +27,7 @@ def system(hydro_case):
 
 def test_matrix_free_equals_assembled(system):
     sys_, _ = system
-    a = ppe.dense_matrix(sys_)
-    v = np.random.default_rng(1).standard_normal(a.shape[0])
-    np.testing.assert_allclose(np.asarray(sys_.matvec(jnp.asarray(v))), a @ v, rtol=1e-12,
-                               atol=1e-12 * np.abs(a).max())
+    assembled(sys_)
 
 
 def test_assembled_matrix_is_spd(system):
